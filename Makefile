@@ -1,0 +1,16 @@
+.PHONY: demo test lint bench
+
+# The main job on the bundled demo packing (installs refdem first).
+demo:
+	bash scripts/demo.sh
+
+# The whole test suite, as CI runs it (installs ngspice and the test extras first).
+test:
+	bash scripts/test.sh
+
+lint:
+	ruff check refdem tests verification bench docs
+
+bench:
+	python3 bench/bench_solvers.py
+	python3 bench/bench_pipeline.py

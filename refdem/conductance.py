@@ -1,0 +1,192 @@
+"""Branch conductances from neck radii (MODEL.md section 3, paper Eqs. 17-20, 26).
+
+A particle law is a plain callable ``law(neck_radii, radii, conductivity) ->
+K_i`` [S]; :func:`hemisphere` (Eq. 19) is the default.  A branch joins the
+particle conductances of its two ends in series, plus the grain-boundary
+conductance when it is modelled (Eq. 18).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "HEMISPHERE_COEFFICIENT",
+    "ParticleLaw",
+    "hemisphere",
+    "constriction",
+    "grain_boundary",
+    "series",
+    "branch_conductances",
+    "particle_law",
+]
+
+#: Slope of the fitted particle law, Eq. 19: K_i / (pi kappa r_i) = 1.08 a / r_i [-].
+HEMISPHERE_COEFFICIENT = 1.08
+
+ParticleLaw = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+
+
+def hemisphere(neck_radii: np.ndarray, radii: np.ndarray, conductivity: float) -> np.ndarray:
+    r"""Particle ("hemisphere") conductance, Eqs. 19-20 of Nisar et al. (2024).
+
+    .. math:: K_i = 1.08 \frac{a}{r_i} \kappa \pi r_i = 1.08 \pi \kappa a
+
+    Parameters
+    ----------
+    neck_radii : ndarray
+        Neck radius a [m].
+    radii : ndarray
+        Particle radius r_i [m] (the law does not depend on it).
+    conductivity : float
+        Bulk conductivity kappa [S/m].
+
+    Returns
+    -------
+    ndarray
+        Conductance of the particle between its centre plane and the neck [S].
+
+    Notes
+    -----
+    A fit to axisymmetric FEM results (Rojek et al. 2022) that holds to a few
+    per cent for roughly 0.1 <= a / r <= 0.7; as a -> 0 the exact value tends
+    to the constriction conductance 4 kappa a (= 1.27 pi kappa a).
+    """
+    del radii
+    return HEMISPHERE_COEFFICIENT * np.pi * conductivity * np.asarray(neck_radii, dtype=float)
+
+
+def constriction(neck_radii: np.ndarray, radii: np.ndarray, conductivity: float) -> np.ndarray:
+    r"""Constriction (Holm) conductance of a disc contact on a half-space, per side.
+
+    .. math:: K_i = 4 \kappa a
+
+    The small-neck limit of the particle conductance (a / r -> 0); an
+    alternative law for comparisons, not the paper's.
+
+    Parameters
+    ----------
+    neck_radii : ndarray
+        Neck radius a [m].
+    radii : ndarray
+        Particle radius [m] (unused).
+    conductivity : float
+        Bulk conductivity kappa [S/m].
+
+    Returns
+    -------
+    ndarray
+        Conductance [S].
+    """
+    del radii
+    return 4.0 * conductivity * np.asarray(neck_radii, dtype=float)
+
+
+def grain_boundary(neck_radii: np.ndarray, conductivity: float, thickness: float,
+                   factor: float) -> np.ndarray:
+    r"""Grain-boundary conductance of a neck, Eq. 26 of Nisar et al. (2024).
+
+    .. math:: K_c = \frac{\varepsilon \kappa \pi a^2}{\delta_{gb}}
+
+    Parameters
+    ----------
+    neck_radii : ndarray
+        Neck radius a [m].
+    conductivity : float
+        Bulk conductivity kappa [S/m].
+    thickness : float
+        Grain-boundary layer thickness delta_gb [m], > 0.
+    factor : float
+        Conductivity reduction factor epsilon [-], > 0.
+
+    Returns
+    -------
+    ndarray
+        Conductance of the grain-boundary layer [S].  Only ``factor /
+        thickness`` enters, so a calibration identifies one number.
+    """
+    return factor * conductivity * np.pi * np.asarray(neck_radii, dtype=float) ** 2 / thickness
+
+
+def series(*conductances: np.ndarray) -> np.ndarray:
+    r"""Combine conductances in series, Eqs. 17-18: :math:`1/K = \sum_k 1/K_k`.
+
+    Parameters
+    ----------
+    *conductances : ndarray
+        Conductances to combine, broadcastable [S], each > 0.
+
+    Returns
+    -------
+    ndarray
+        The series conductance [S].
+    """
+    if not conductances:
+        raise InputError("series() needs at least one conductance")
+    resistance = sum(1.0 / np.asarray(k, dtype=float) for k in conductances)
+    return 1.0 / resistance
+
+
+_LAWS: dict[str, ParticleLaw] = {"hemisphere": hemisphere, "constriction": constriction}
+
+
+def particle_law(law: str | ParticleLaw) -> ParticleLaw:
+    """Return the particle law named ``law`` ("hemisphere", "constriction") or ``law`` itself.
+
+    Parameters
+    ----------
+    law : str or callable
+        A documented name or a callable ``law(neck_radii, radii, conductivity)``.
+
+    Returns
+    -------
+    callable
+        The particle law.
+    """
+    if callable(law):
+        return law
+    try:
+        return _LAWS[law]
+    except (KeyError, TypeError):
+        raise InputError(
+            f"unknown particle law {law!r}; use one of {sorted(_LAWS)} or a callable"
+        ) from None
+
+
+def branch_conductances(pairs: np.ndarray, neck_radii: np.ndarray, radii: np.ndarray, *,
+                        conductivity: float, law: ParticleLaw = hemisphere,
+                        grain_boundary_layer: tuple[float, float] | None = None) -> np.ndarray:
+    r"""Conductance of every branch, Eq. 18.
+
+    .. math:: \frac{1}{K_{ij}} = \frac{1}{K_i} + \frac{1}{K_j} \; \left(+ \frac{1}{K_c}\right)
+
+    Parameters
+    ----------
+    pairs : (m, 2) int ndarray
+        Particle indices of each branch [-].
+    neck_radii : (m,) ndarray
+        Neck radius of each branch [m], > 0.
+    radii : (n,) ndarray
+        Particle radii [m].
+    conductivity : float
+        Bulk conductivity kappa [S/m].
+    law : callable
+        Particle law ``law(neck_radii, radii, conductivity)`` [S].
+    grain_boundary_layer : (thickness [m], factor [-]) or None
+        Grain-boundary layer of Eq. 26; None leaves it out (and does no work for it).
+
+    Returns
+    -------
+    (m,) ndarray
+        Branch conductances [S].
+    """
+    k_i = law(neck_radii, radii[pairs[:, 0]], conductivity)
+    k_j = law(neck_radii, radii[pairs[:, 1]], conductivity)
+    if grain_boundary_layer is None:
+        return series(k_i, k_j)
+    thickness, factor = grain_boundary_layer
+    return series(k_i, k_j, grain_boundary(neck_radii, conductivity, thickness, factor))

@@ -1,0 +1,329 @@
+"""Packings of spheres and the domains that hold them (MODEL.md section 1).
+
+A :class:`Packing` is the first noun of the pipeline: centres ``(n, 3)`` [m],
+radii ``(n,)`` [m] and an optional domain (:class:`Cylinder` or :class:`Box`)
+that defines the electrode planes and the cross-section used for the
+effective conductivity.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from .errors import EmptyPackingError, InputError, NonFiniteError, RadiusError, ShapeError
+
+__all__ = ["Box", "Cylinder", "Packing", "Domain"]
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+def _finite_vector(name: str, value: Any, length: int) -> np.ndarray:
+    array = np.array(value, dtype=float).reshape(-1)
+    if array.shape != (length,):
+        raise ShapeError(f"{name} must have {length} components, got shape {np.shape(value)}")
+    if not np.all(np.isfinite(array)):
+        raise NonFiniteError(f"{name} must be finite, got {array.tolist()}")
+    return _readonly(array)
+
+
+@dataclasses.dataclass(frozen=True)
+class Cylinder:
+    """A cylinder with its axis along z.
+
+    Parameters
+    ----------
+    radius : float
+        Cylinder radius [m].
+    z_min, z_max : float
+        Bottom and top planes [m]; the electrodes lie on these planes.
+    center : (2,) array_like, optional
+        Axis position (x, y) [m]; default (0, 0).
+    """
+
+    radius: float
+    z_min: float
+    z_max: float
+    center: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+
+    def __post_init__(self) -> None:
+        values = np.array([self.radius, self.z_min, self.z_max], dtype=float)
+        if not np.all(np.isfinite(values)):
+            raise NonFiniteError(f"Cylinder parameters must be finite, got {values.tolist()}")
+        if self.radius <= 0:
+            raise InputError(f"Cylinder radius must be > 0, got {self.radius}")
+        if not self.z_max > self.z_min:
+            raise InputError(f"Cylinder needs z_max > z_min, got {self.z_min}, {self.z_max}")
+        object.__setattr__(self, "radius", float(self.radius))
+        object.__setattr__(self, "z_min", float(self.z_min))
+        object.__setattr__(self, "z_max", float(self.z_max))
+        object.__setattr__(self, "center", _finite_vector("Cylinder center", self.center, 2))
+
+    def bounds(self, axis: int) -> tuple[float, float]:
+        """Return the lower and upper plane along ``axis`` [m] (only axis 2 for a cylinder)."""
+        if axis != 2:
+            raise InputError(f"a Cylinder has its axis along z (axis=2); got axis={axis}")
+        return self.z_min, self.z_max
+
+    def cross_section(self, axis: int) -> float:
+        """Return the area normal to ``axis`` [m^2]: pi R^2."""
+        self.bounds(axis)
+        return float(np.pi * self.radius**2)
+
+    @property
+    def volume(self) -> float:
+        """Domain volume [m^3]."""
+        return float(np.pi * self.radius**2 * (self.z_max - self.z_min))
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Return a boolean mask of the points (k, 3) inside the cylinder."""
+        points = np.asarray(points, dtype=float)
+        rho2 = np.sum((points[:, :2] - self.center) ** 2, axis=1)
+        return (rho2 <= self.radius**2) & (points[:, 2] >= self.z_min) & (points[:, 2] <= self.z_max)
+
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the lower and upper corners of the axis-aligned bounding box [m]."""
+        lower = np.array([self.center[0] - self.radius, self.center[1] - self.radius, self.z_min])
+        upper = np.array([self.center[0] + self.radius, self.center[1] + self.radius, self.z_max])
+        return lower, upper
+
+
+@dataclasses.dataclass(frozen=True)
+class Box:
+    """An axis-aligned box.
+
+    Parameters
+    ----------
+    lower, upper : (3,) array_like
+        Opposite corners [m]; ``upper > lower`` in every component.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        lower = _finite_vector("Box lower", self.lower, 3)
+        upper = _finite_vector("Box upper", self.upper, 3)
+        if not np.all(upper > lower):
+            raise InputError(f"Box needs upper > lower, got {lower.tolist()}, {upper.tolist()}")
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+
+    def bounds(self, axis: int) -> tuple[float, float]:
+        """Return the lower and upper plane along ``axis`` [m]."""
+        _check_axis(axis)
+        return float(self.lower[axis]), float(self.upper[axis])
+
+    def cross_section(self, axis: int) -> float:
+        """Return the area normal to ``axis`` [m^2]."""
+        _check_axis(axis)
+        extent = self.upper - self.lower
+        return float(np.prod(np.delete(extent, axis)))
+
+    @property
+    def volume(self) -> float:
+        """Domain volume [m^3]."""
+        return float(np.prod(self.upper - self.lower))
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Return a boolean mask of the points (k, 3) inside the box."""
+        points = np.asarray(points, dtype=float)
+        return np.all((points >= self.lower) & (points <= self.upper), axis=1)
+
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the lower and upper corners [m]."""
+        return self.lower.copy(), self.upper.copy()
+
+
+Domain = Cylinder | Box
+
+
+def _check_axis(axis: int) -> None:
+    if axis not in (0, 1, 2):
+        raise InputError(f"axis must be 0, 1 or 2, got {axis!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Packing:
+    """A set of spheres, optionally inside a domain.
+
+    Parameters
+    ----------
+    centers : (n, 3) array_like
+        Particle centres [m].
+    radii : (n,) array_like
+        Particle radii [m], all > 0.
+    domain : Cylinder or Box, optional
+        The container; it defines the electrode planes and the cross-section
+        used for the effective conductivity.  Without it, the packing's own
+        extent (centres +- radii) is used.
+    metadata : mapping, optional
+        Free-form facts about the packing (porosity, seed, step, source file).
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, RadiusError, EmptyPackingError
+        For wrong shapes, NaN/inf, radii <= 0, or no particle.
+    """
+
+    centers: np.ndarray
+    radii: np.ndarray
+    domain: Domain | None = None
+    metadata: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        centers = np.array(self.centers, dtype=float)
+        radii = np.array(self.radii, dtype=float)
+        if centers.ndim != 2 or centers.shape[1:] != (3,):
+            raise ShapeError(f"centers must have shape (n, 3), got {centers.shape}")
+        if radii.ndim != 1:
+            raise ShapeError(f"radii must have shape (n,), got {radii.shape}")
+        if radii.shape[0] != centers.shape[0]:
+            raise ShapeError(
+                f"centers and radii disagree: {centers.shape[0]} centres, {radii.shape[0]} radii"
+            )
+        if centers.shape[0] == 0:
+            raise EmptyPackingError("the packing holds no particle")
+        bad = np.flatnonzero(~np.all(np.isfinite(centers), axis=1))
+        if bad.size:
+            raise NonFiniteError(
+                f"{bad.size} centre(s) are not finite, first at index {bad[0]}: {centers[bad[0]].tolist()}"
+            )
+        bad = np.flatnonzero(~np.isfinite(radii))
+        if bad.size:
+            raise NonFiniteError(
+                f"{bad.size} radius value(s) are not finite, first at index {bad[0]}: {radii[bad[0]]}"
+            )
+        bad = np.flatnonzero(radii <= 0)
+        if bad.size:
+            raise RadiusError(
+                f"{bad.size} radius value(s) are <= 0, first at index {bad[0]}: {radii[bad[0]]}"
+            )
+        if self.domain is not None and not isinstance(self.domain, Cylinder | Box):
+            raise InputError(f"domain must be a Cylinder, a Box or None, got {type(self.domain).__name__}")
+        object.__setattr__(self, "centers", _readonly(centers))
+        object.__setattr__(self, "radii", _readonly(radii))
+        object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
+
+    def __len__(self) -> int:
+        return int(self.radii.shape[0])
+
+    @property
+    def n(self) -> int:
+        """Number of particles [-]."""
+        return len(self)
+
+    def bounds(self, axis: int = 2) -> tuple[float, float]:
+        """Return the electrode planes along ``axis`` [m].
+
+        The domain's planes if there is a domain, else the packing's extent
+        ``min(x - r)`` and ``max(x + r)``.
+        """
+        _check_axis(axis)
+        if self.domain is not None:
+            return self.domain.bounds(axis)
+        column = self.centers[:, axis]
+        return float(np.min(column - self.radii)), float(np.max(column + self.radii))
+
+    def cross_section(self, axis: int = 2) -> float:
+        """Return the area normal to ``axis`` [m^2].
+
+        The domain's cross-section, else that of the packing's bounding box.
+        """
+        _check_axis(axis)
+        if self.domain is not None:
+            return self.domain.cross_section(axis)
+        lower, upper = self.extent()
+        return float(np.prod(np.delete(upper - lower, axis)))
+
+    def extent(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the corners of the bounding box of all spheres [m]."""
+        lower = np.min(self.centers - self.radii[:, None], axis=0)
+        upper = np.max(self.centers + self.radii[:, None], axis=0)
+        return lower, upper
+
+    def volume(self) -> float:
+        """Return the domain volume [m^3] (the bounding box's without a domain)."""
+        if self.domain is not None:
+            return self.domain.volume
+        lower, upper = self.extent()
+        return float(np.prod(upper - lower))
+
+    def solid_volume(self) -> float:
+        """Return the sum of the sphere volumes [m^3] (overlaps counted twice)."""
+        return float(np.sum(4.0 / 3.0 * np.pi * self.radii**3))
+
+    def porosity(self) -> float:
+        """Return the sum-of-sphere-volume porosity ``1 - sum(4/3 pi r^3) / V_domain`` [-].
+
+        Overlaps are counted twice, so this can be negative for dense,
+        strongly overlapping packings; see :meth:`union_porosity`.
+        """
+        return 1.0 - self.solid_volume() / self.volume()
+
+    def union_porosity(self, *, samples: int = 200_000, seed: int = 0) -> tuple[float, float]:
+        """Estimate the porosity from the union of the spheres by Monte Carlo.
+
+        Parameters
+        ----------
+        samples : int
+            Number of uniform random points in the domain [-].
+        seed : int
+            Seed of the random generator [-].
+
+        Returns
+        -------
+        porosity, standard_error : float
+            The estimate and its binomial standard error [-].
+        """
+        from scipy.spatial import cKDTree
+
+        if samples < 1:
+            raise InputError(f"samples must be >= 1, got {samples}")
+        rng = np.random.default_rng(seed)
+        lower, upper = self.domain.bounding_box() if self.domain is not None else self.extent()
+        points = lower + (upper - lower) * rng.random((samples, 3))
+        if self.domain is not None:
+            points = points[self.domain.contains(points)]
+        tree = cKDTree(self.centers)
+        r_max = float(np.max(self.radii))
+        candidates = tree.query_ball_point(points, r_max, return_sorted=False)
+        counts = np.fromiter((len(item) for item in candidates), dtype=np.int64,
+                             count=len(candidates))
+        covered = np.zeros(points.shape[0], dtype=bool)
+        if counts.sum():
+            spheres = np.concatenate([np.asarray(item, dtype=np.int64) for item in candidates])
+            owners = np.repeat(np.arange(points.shape[0]), counts)
+            gap2 = np.sum((points[owners] - self.centers[spheres]) ** 2, axis=1)
+            covered[owners[gap2 <= self.radii[spheres] ** 2]] = True
+        fraction = float(np.mean(covered))
+        porosity = 1.0 - fraction
+        return porosity, float(np.sqrt(fraction * (1.0 - fraction) / points.shape[0]))
+
+    def with_domain(self, domain: Domain | None) -> Packing:
+        """Return a copy with another domain."""
+        return dataclasses.replace(self, domain=domain)
+
+    def scaled(self, factor: float) -> Packing:
+        """Return a copy with every length (centres, radii, domain) multiplied by ``factor``."""
+        if not (np.isfinite(factor) and factor > 0):
+            raise InputError(f"scale factor must be finite and > 0, got {factor}")
+        domain = self.domain
+        if isinstance(domain, Cylinder):
+            domain = Cylinder(domain.radius * factor, domain.z_min * factor, domain.z_max * factor,
+                              center=domain.center * factor)
+        elif isinstance(domain, Box):
+            domain = Box(domain.lower * factor, domain.upper * factor)
+        return Packing(self.centers * factor, self.radii * factor, domain, self.metadata)
+
+    def subset(self, indices: np.ndarray) -> Packing:
+        """Return the packing of the particles ``indices`` (same domain and metadata)."""
+        indices = np.asarray(indices)
+        return Packing(self.centers[indices], self.radii[indices], self.domain, self.metadata)

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Install what refdem's test suite needs on a fresh Debian machine (run as root):
+# ngspice and its shared library for PySpice, SuiteSparse headers for CHOLMOD,
+# then refdem itself (editable) with its test, verify and cholmod extras.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+need_apt=()
+command -v ngspice >/dev/null 2>&1 || need_apt+=(ngspice)
+ls /usr/lib/*/libngspice.so.0 >/dev/null 2>&1 || need_apt+=(libngspice0)
+[ -e /usr/include/suitesparse/cholmod.h ] || need_apt+=(libsuitesparse-dev)
+if [ ${#need_apt[@]} -gt 0 ]; then
+    if [ "$(id -u)" -ne 0 ]; then
+        echo "setup: need root to apt-get install ${need_apt[*]}" >&2
+        exit 1
+    fi
+    echo "setup: apt-get install ${need_apt[*]}"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}" >/dev/null
+fi
+
+python3 -m pip install --quiet --disable-pip-version-check -e ".[test,verify,cholmod]"

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The whole test suite, exactly as CI runs it: set up, then tests/ and verification/.
+# REFDEM_REQUIRE_TOOLS=1 turns a skip for a missing external tool (ngspice) into a failure.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh || exit 1
+export REFDEM_REQUIRE_TOOLS=1
+python3 -m pytest tests verification "$@"
+status=$?
+if [ "$status" -eq 5 ]; then
+    echo "test: pytest collected no tests; that is a failure" >&2
+    exit 1
+fi
+exit "$status"

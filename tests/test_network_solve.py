@@ -1,0 +1,155 @@
+"""The network solve against a naive dense reference, and the solvers against each other."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from reference import dense_contacts, dense_solve
+
+import refdem
+from refdem.network import condense, laplacian, reduce_network
+
+# Dense LU and sparse Cholesky on networks of <= 200 nodes with conductance
+# spread over ~2 decades: both backward stable, agreement to ~1e-14 observed.
+EXACT_RTOL = 1e-12
+KAPPA = 9.8e5
+VOLTAGE = 3.5e-5
+
+
+def small_packing(seed, n=120):
+    rng = np.random.default_rng(seed)
+    side = 60e-6
+    centers = rng.uniform(0, side, (n, 3))
+    radii = rng.uniform(4e-6, 9e-6, n)
+    return refdem.Packing(centers, radii, refdem.Box([0, 0, 0], [side] * 3))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_contacts_match_double_loop(seed):
+    packing = small_packing(seed)
+    contacts = refdem.find_contacts(packing)
+    pairs, distances, overlaps = dense_contacts(packing.centers, packing.radii)
+    np.testing.assert_array_equal(contacts.pairs, pairs)
+    assert_allclose(contacts.distances, distances, rtol=1e-15)
+    assert_allclose(contacts.overlaps, overlaps, rtol=1e-12, atol=1e-22)
+
+
+def test_contacts_polydisperse_size_classes():
+    # A ratio of 15 exercises the two-size-class search path.
+    rng = np.random.default_rng(3)
+    n = 400
+    centers = rng.uniform(0, 100e-6, (n, 3))
+    radii = np.exp(rng.uniform(np.log(1e-6), np.log(15e-6), n))
+    packing = refdem.Packing(centers, radii)
+    contacts = refdem.find_contacts(packing)
+    pairs, _, _ = dense_contacts(centers, radii)
+    np.testing.assert_array_equal(contacts.pairs, pairs)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("solver", ["direct", "direct-superlu"])
+def test_exact_solvers_match_dense_reference(seed, solver):
+    packing = small_packing(seed)
+    scene = refdem.prepare(packing)
+    result = scene.effective_conductivity(conductivity=KAPPA, solver=solver, voltage=VOLTAGE)
+    potentials, i_top, i_bottom = dense_solve(scene.contacts.pairs, result.conductances,
+                                              packing.n, scene.top, scene.bottom, VOLTAGE)
+    assert_allclose(result.potentials, potentials, rtol=EXACT_RTOL, atol=EXACT_RTOL * VOLTAGE)
+    np.testing.assert_array_equal(np.isnan(result.potentials), np.isnan(potentials))
+    assert_allclose(result.current_top, i_top, rtol=EXACT_RTOL)
+    assert_allclose(result.current_bottom, i_bottom, rtol=EXACT_RTOL)
+    assert result.conservation < 1e-12
+    if scene.reduction.n_floating:
+        assert result.n_removed == int(np.count_nonzero(np.isnan(potentials)))
+
+
+@pytest.mark.parametrize("solver", ["cg", "amg", "auto"])
+@pytest.mark.parametrize("rtol", [1e-6, 1e-10])
+def test_iterative_solvers_meet_rtol_in_kappa(solver, rtol):
+    packing = refdem.gallery.random_packing(6000, seed=4)
+    scene = refdem.prepare(packing)
+    exact = scene.effective_conductivity(conductivity=KAPPA, solver="direct")
+    result = scene.effective_conductivity(conductivity=KAPPA, solver=solver, rtol=rtol)
+    assert abs(result.value / exact.value - 1) <= rtol
+    assert abs(result.current_top / exact.current_top - 1) <= rtol
+    assert abs(result.current_bottom / exact.current_bottom - 1) <= rtol
+    assert result.conservation <= rtol
+
+
+def test_warm_start_reduces_iterations():
+    packing = refdem.gallery.random_packing(6000, seed=5)
+    scene = refdem.prepare(packing)
+    first = scene.effective_conductivity(conductivity=KAPPA, solver="cg",
+                                         grain_boundary=(0.2e-6, 0.2))
+    cold = scene.effective_conductivity(conductivity=KAPPA, solver="cg",
+                                        grain_boundary=(0.21e-6, 0.2))
+    warm = scene.effective_conductivity(conductivity=KAPPA, solver="cg",
+                                        grain_boundary=(0.21e-6, 0.2), x0=first.potentials)
+    assert warm.solver.iterations < cold.solver.iterations
+    assert abs(warm.value / cold.value - 1) < 1e-9
+
+
+def test_laplacian_rows_sum_to_zero_and_symmetric():
+    rng = np.random.default_rng(0)
+    pairs = np.array([[0, 1], [1, 2], [0, 2], [2, 3]])
+    k = rng.uniform(1, 2, 4)
+    matrix = laplacian(pairs, k, 4).toarray()
+    assert_allclose(matrix.sum(axis=1), 0, atol=1e-15)
+    assert_allclose(matrix, matrix.T)
+    assert matrix[0, 1] == -k[0]
+    assert_allclose(matrix[2, 2], k[1] + k[2] + k[3], rtol=1e-15)
+
+
+def test_condensed_matrix_is_laplacian_block():
+    # K_uu must equal the free-free block of the full Laplacian, and I_res = -K_up V_p.
+    packing = small_packing(1)
+    scene = refdem.prepare(packing, prune=False)
+    k = scene.conductances(conductivity=KAPPA)
+    system = condense(scene.contacts.pairs, k, packing.n, scene.top, scene.bottom,
+                      voltage=VOLTAGE, active=scene.reduction.active)
+    full = laplacian(scene.contacts.pairs, k, packing.n).toarray()
+    free = system.free
+    assert_allclose(system.matrix.toarray(), full[np.ix_(free, free)], rtol=1e-15)
+    fixed = np.concatenate([scene.top, scene.bottom])
+    values = np.concatenate([np.full(scene.top.size, VOLTAGE), np.zeros(scene.bottom.size)])
+    assert_allclose(system.rhs, -full[np.ix_(free, fixed)] @ values, rtol=1e-13, atol=1e-25)
+
+
+def test_floating_clusters_removed_and_counted():
+    # Two chains between the electrodes and an isolated pair floating in between.
+    centers = np.array([[0, 0, 0], [0, 0, 1.8], [0, 0, 3.6],       # conducting chain
+                        [5, 5, 1.0], [5, 5, 2.8],                  # floating pair
+                        [9, 9, 2.0]], dtype=float) * 1e-6          # isolated particle
+    radii = np.full(6, 1e-6)
+    packing = refdem.Packing(centers, radii)
+    result = refdem.effective_conductivity(packing, conductivity=KAPPA,
+                                           electrodes=([2], [0]))
+    assert result.n_removed == 3
+    assert result.scene.reduction.largest_floating_cluster == 2
+    assert np.all(np.isnan(result.potentials[3:]))
+    assert_allclose(result.potentials[1], VOLTAGE / 2, rtol=1e-14)
+
+
+def test_dead_ends_pruned_keep_parent_potential():
+    # A chain with a two-particle branch hanging off its middle particle.
+    centers = np.array([[0, 0, 0], [0, 0, 1.8], [0, 0, 3.6], [1.8, 0, 1.8], [3.6, 0, 1.8]])
+    packing = refdem.Packing(centers * 1e-6, np.full(5, 1e-6))
+    scene = refdem.prepare(packing, electrodes=([2], [0]))
+    assert scene.reduction.n_pruned == 2
+    result = scene.effective_conductivity(conductivity=KAPPA)
+    assert_allclose(result.potentials[3:], result.potentials[1], rtol=1e-15)
+    unpruned = refdem.prepare(packing, electrodes=([2], [0]), prune=False)
+    other = unpruned.effective_conductivity(conductivity=KAPPA)
+    assert_allclose(other.potentials, result.potentials, rtol=1e-14)
+    assert_allclose(other.value, result.value, rtol=1e-14)
+
+
+def test_no_path_is_an_error():
+    centers = np.array([[0, 0, 0], [0, 0, 1.8], [0, 0, 6], [0, 0, 7.8]]) * 1e-6
+    packing = refdem.Packing(centers, np.full(4, 1e-6))
+    with pytest.raises(refdem.errors.NoPathError, match="no chain of contacts"):
+        refdem.effective_conductivity(packing, conductivity=KAPPA)
+
+
+def test_reduce_network_rejects_overlapping_electrodes():
+    with pytest.raises(refdem.errors.ElectrodeError, match="both electrodes"):
+        reduce_network(np.array([[0, 1]]), 2, np.array([0, 1]), np.array([1]))
