@@ -13,7 +13,7 @@ Quick start::
     print(result)
 """
 
-from . import conductance, electrodes, errors, gallery, necks, network, solvers
+from . import conductance, data, electrodes, errors, gallery, io, necks, network, solvers
 from .contacts import Contacts, find_contacts
 from .effective import DEFAULT_VOLTAGE, Effective, Scene, effective_conductivity, prepare
 from .errors import RefdemError
@@ -33,11 +33,13 @@ __all__ = [
     "RefdemError",
     "Scene",
     "conductance",
+    "data",
     "effective_conductivity",
     "electrodes",
     "errors",
     "find_contacts",
     "gallery",
+    "io",
     "necks",
     "network",
     "prepare",

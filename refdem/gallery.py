@@ -1,4 +1,4 @@
-"""Packings with known answers, and quick synthetic packings for tests and benchmarks.
+r"""Packings with known answers, and quick synthetic packings for tests and benchmarks.
 
 Lattices of equal overlapping spheres (simple cubic, BCC, FCC) with
 nearest-neighbour contacts only have an exact network solution: the
@@ -6,7 +6,7 @@ potential is uniform on each lattice layer normal to z (every node has as
 many neighbours in the layer above as in the layer below, so Kirchhoff's law
 holds node by node), hence
 
-.. math:: \\kappa_{eff} = \\frac{B \\, K \\, \\Delta z}{A}
+.. math:: \kappa_{eff} = \frac{B \, K \, \Delta z}{A}
 
 with B the number of branches between two adjacent layers, K the branch
 conductance, Delta z the layer spacing and A the domain cross-section.  For

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .errors import ElectrodeError, InputError, NoPathError, NonFiniteError, ShapeError
+from .errors import ElectrodeError, InputError, NonFiniteError, NoPathError, ShapeError
 
 __all__ = [
     "laplacian",
@@ -264,7 +264,7 @@ class CondensedSystem:
 
     ``matrix @ x = rhs`` is :math:`K_{uu} V_u = I_{res} = -K_{up} V_p`.  The
     electrode currents are affine in ``x``:
-    ``I_top = top_constant - top_weights @ x`` and likewise for the bottom;
+    ``I_top = top_constant - top_weights @ x[top_unknowns]`` and likewise for the bottom;
     the dissipated power is ``power_offset - x @ (rhs + residual)``.
 
     Attributes
@@ -277,8 +277,10 @@ class CondensedSystem:
         Node index of each unknown [-].
     fixed_potentials : ndarray
         Potential of every node, NaN where free [V].
+    top_unknowns, bottom_unknowns : ndarray
+        Unknowns joined to the top (bottom) electrode by a branch [-].
     top_weights, bottom_weights : ndarray
-        Coefficients of ``x`` in the electrode currents [S].
+        Their coefficients in the electrode currents [S].
     top_constant, bottom_constant : float
         Electrode currents at ``x = 0`` [A].
     power_offset : float
@@ -292,6 +294,8 @@ class CondensedSystem:
     rhs: np.ndarray
     free: np.ndarray
     fixed_potentials: np.ndarray
+    top_unknowns: np.ndarray
+    bottom_unknowns: np.ndarray
     top_weights: np.ndarray
     bottom_weights: np.ndarray
     top_constant: float
@@ -301,14 +305,14 @@ class CondensedSystem:
 
     def electrode_currents(self, x: np.ndarray) -> tuple[float, float]:
         """Return (I_top, I_bottom) [A] for unknowns ``x`` [V]; positive into the network."""
-        return (float(self.top_constant - self.top_weights @ x),
-                float(self.bottom_constant - self.bottom_weights @ x))
+        return (float(self.top_constant - self.top_weights @ x[self.top_unknowns]),
+                float(self.bottom_constant - self.bottom_weights @ x[self.bottom_unknowns]))
 
     def power(self, x: np.ndarray, residual: np.ndarray | None = None) -> float:
         """Return the dissipated power sum K_ij (V_i - V_j)^2 [W] for unknowns ``x`` [V]."""
         if residual is None:
             residual = self.rhs - self.matrix @ x
-        return float(self.power_offset - x @ (self.rhs + residual))
+        return float(self.power_offset - (x @ self.rhs + x @ residual))
 
     def potentials(self, x: np.ndarray) -> np.ndarray:
         """Return the potential of every node [V], free nodes from ``x``."""
@@ -393,8 +397,11 @@ def condense(pairs: np.ndarray, conductances: np.ndarray, n: int, top: np.ndarra
     top_mask = np.zeros(n, dtype=bool)
     top_mask[top] = True
     on_top = top_mask[fixed_end]
-    top_weights = np.bincount(free_end[on_top], weights=k_mixed[on_top], minlength=nu)
-    bottom_weights = np.bincount(free_end[~on_top], weights=k_mixed[~on_top], minlength=nu)
+    top_unknowns, top_slot = np.unique(free_end[on_top], return_inverse=True)
+    top_weights = np.bincount(top_slot, weights=k_mixed[on_top], minlength=top_unknowns.size)
+    bottom_unknowns, bottom_slot = np.unique(free_end[~on_top], return_inverse=True)
+    bottom_weights = np.bincount(bottom_slot, weights=k_mixed[~on_top],
+                                 minlength=bottom_unknowns.size)
     top_constant = float(np.sum(k_mixed[on_top] * v_fixed[on_top]))
     bottom_constant = float(np.sum(k_mixed[~on_top] * v_fixed[~on_top]))
     both_fixed = (fi < 0) & (fj < 0)
@@ -409,6 +416,8 @@ def condense(pairs: np.ndarray, conductances: np.ndarray, n: int, top: np.ndarra
         rhs=rhs,
         free=free,
         fixed_potentials=potentials,
+        top_unknowns=top_unknowns,
+        bottom_unknowns=bottom_unknowns,
         top_weights=top_weights,
         bottom_weights=bottom_weights,
         top_constant=top_constant,

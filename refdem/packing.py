@@ -34,7 +34,7 @@ def _finite_vector(name: str, value: Any, length: int) -> np.ndarray:
     return _readonly(array)
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class Cylinder:
     """A cylinder with its axis along z.
 
@@ -66,6 +66,15 @@ class Cylinder:
         object.__setattr__(self, "z_max", float(self.z_max))
         object.__setattr__(self, "center", _finite_vector("Cylinder center", self.center, 2))
 
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Cylinder):
+            return NotImplemented
+        return (self.radius, self.z_min, self.z_max) == (other.radius, other.z_min,
+                                                         other.z_max) and bool(
+            np.array_equal(self.center, other.center))
+
+    __hash__ = None  # type: ignore[assignment]
+
     def bounds(self, axis: int) -> tuple[float, float]:
         """Return the lower and upper plane along ``axis`` [m] (only axis 2 for a cylinder)."""
         if axis != 2:
@@ -95,7 +104,7 @@ class Cylinder:
         return lower, upper
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class Box:
     """An axis-aligned box.
 
@@ -115,6 +124,14 @@ class Box:
             raise InputError(f"Box needs upper > lower, got {lower.tolist()}, {upper.tolist()}")
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Box):
+            return NotImplemented
+        return bool(np.array_equal(self.lower, other.lower)
+                    and np.array_equal(self.upper, other.upper))
+
+    __hash__ = None  # type: ignore[assignment]
 
     def bounds(self, axis: int) -> tuple[float, float]:
         """Return the lower and upper plane along ``axis`` [m]."""

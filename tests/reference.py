@@ -52,7 +52,7 @@ def dense_solve(pairs, conductances, n, top, bottom, voltage):
     index = {node: k for k, node in enumerate(keep)}
     size = len(keep)
     laplacian = np.zeros((size, size))
-    for (i, j), k in zip(pairs, conductances):
+    for (i, j), k in zip(pairs, conductances, strict=True):
         if i in index and j in index:
             a, b = index[i], index[j]
             laplacian[a, a] += k

@@ -129,3 +129,15 @@ def test_options_are_validated():
             ExplicitOptions(**bad)
     with pytest.raises(refdem.errors.InputError, match="only used with solver='explicit'"):
         refdem.effective_conductivity(chain(), conductivity=KAPPA, explicit=ExplicitOptions())
+
+
+def test_paper_time_step_violates_bound_for_small_particles():
+    # MODEL.md 5: with c = 2e6 F/kg, dt = 5 us exceeds Eq. 43 for the 1.5 um
+    # particles.  Two equal particles r = 0.75 um with necks a/r in 0.1-0.6,
+    # branch K = 0.54 pi kappa a (Eqs. 18-19), C = rho 4/3 pi r^3 c (Eq. 11).
+    r = 0.75e-6
+    c = 5910 * 4 / 3 * np.pi * r**3 * 2e6
+    for ratio in (0.1, 0.3, 0.6):
+        k = 0.54 * np.pi * KAPPA * ratio * r
+        bound = 2 * c / k
+        assert 5e-6 / bound > 10

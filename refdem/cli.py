@@ -1,0 +1,198 @@
+"""Command-line interface: ``refdem conductivity`` and ``refdem export``.
+
+Errors in the input are reported on stderr as ``refdem: error: ...`` with
+exit status 2; nothing the user has is overwritten unless ``--overwrite``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from . import __version__
+from . import io as refdem_io
+from .effective import DEFAULT_VOLTAGE, Effective, prepare
+from .electrodes import layers
+from .errors import RefdemError
+from .packing import Box, Cylinder, Packing
+
+__all__ = ["main", "NIAL_CONDUCTIVITY"]
+
+#: Bulk conductivity of NiAl used by the paper [S/m].
+NIAL_CONDUCTIVITY = 9.8e5
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _add_packing_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", nargs="?", default=None,
+                        help="packing file (.csv, .dump/.lammpstrj, .txt/.yade, .vtu/.vtk, "
+                             ".npz); default: the bundled demo packing")
+    parser.add_argument("--format", default=None, help="file format if the extension is not enough")
+    parser.add_argument("--length-unit", default="m",
+                        help="unit of lengths in the file and in --cylinder/--box/"
+                             "--electrode-layer: m, mm, um, nm or metres per unit (default m)")
+    parser.add_argument("--timestep", type=int, default=None,
+                        help="LAMMPS/LIGGGHTS dump: the frame with this timestep (default: last)")
+    domain = parser.add_mutually_exclusive_group()
+    domain.add_argument("--cylinder", nargs=3, type=float, metavar=("RADIUS", "ZMIN", "ZMAX"),
+                        help="domain: cylinder along z centred on x = y = 0")
+    domain.add_argument("--box", nargs=6, type=float,
+                        metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"), help="domain: a box")
+    physics = parser.add_argument_group("model")
+    physics.add_argument("--conductivity", type=float, default=NIAL_CONDUCTIVITY,
+                         help="bulk conductivity [S/m] (default: NiAl, 9.8e5)")
+    physics.add_argument("--neck", choices=["constant_volume", "coble"], default="constant_volume")
+    physics.add_argument("--no-correction", action="store_true",
+                         help="skip the grain-boundary-fraction correction")
+    physics.add_argument("--grain-boundary", nargs=2, type=float,
+                         metavar=("THICKNESS", "FACTOR"),
+                         help="grain-boundary layer: thickness [m] and conductivity factor [-]")
+    physics.add_argument("--particle-law", choices=["hemisphere", "constriction"],
+                         default="hemisphere")
+    physics.add_argument("--axis", choices=sorted(_AXES), default="z")
+    physics.add_argument("--voltage", type=float, default=DEFAULT_VOLTAGE,
+                         help="top electrode potential [V] (default 3.5e-5)")
+    physics.add_argument("--electrode-layer", type=float, default=None, metavar="THICKNESS",
+                         help="electrodes: particles within THICKNESS (file units) of the "
+                              "planes (default: particles touching the planes)")
+    solving = parser.add_argument_group("solver")
+    solving.add_argument("--solver", default="auto",
+                         choices=["auto", "direct", "direct-cholmod", "direct-superlu", "cg",
+                                  "amg", "explicit"])
+    solving.add_argument("--rtol", type=float, default=1e-10,
+                         help="target relative accuracy of kappa_eff (iterative solvers)")
+
+
+def _unit(text: str) -> float:
+    return refdem_io.length_unit_factor(_number_or_text(text))
+
+
+def _number_or_text(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _load(args: argparse.Namespace) -> Packing:
+    unit = _unit(args.length_unit)
+    if args.file is None:
+        from .data import demo_packing
+
+        packing = demo_packing()
+    else:
+        options = {}
+        if args.timestep is not None:
+            options["timestep"] = args.timestep
+        packing = refdem_io.read_packing(args.file, format=args.format,
+                                         length_unit=_number_or_text(args.length_unit),
+                                         **options)
+    if args.cylinder is not None:
+        radius, z_min, z_max = (value * unit for value in args.cylinder)
+        packing = packing.with_domain(Cylinder(radius, z_min, z_max))
+    elif args.box is not None:
+        corners = np.array(args.box) * unit
+        packing = packing.with_domain(Box(corners[:3], corners[3:]))
+    return packing
+
+
+def _solve(args: argparse.Namespace, packing: Packing) -> Effective:
+    axis = _AXES[args.axis]
+    electrodes = None
+    if args.electrode_layer is not None:
+        electrodes = layers(packing, thickness=args.electrode_layer * _unit(args.length_unit),
+                            axis=axis)
+    scene = prepare(packing, neck=args.neck, correction=not args.no_correction, axis=axis,
+                    electrodes=electrodes)
+    layer = tuple(args.grain_boundary) if args.grain_boundary is not None else None
+    return scene.effective_conductivity(conductivity=args.conductivity, grain_boundary=layer,
+                                        particle_law=args.particle_law, voltage=args.voltage,
+                                        solver=args.solver, rtol=args.rtol)
+
+
+def _conductivity(args: argparse.Namespace) -> int:
+    packing = _load(args)
+    result = _solve(args, packing)
+    if args.json:
+        facts = result.summary()
+        facts["source"] = str(packing.metadata.get("source", "bundled demo packing"))
+        print(json.dumps(facts, indent=2, sort_keys=True))
+    else:
+        source = packing.metadata.get("source", "bundled demo packing")
+        print(f"refdem {__version__}: {source}")
+        print(result)
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    if args.vtu is None and args.spice is None:
+        raise RefdemError("nothing to export: give --vtu FILE and/or --spice FILE")
+    packing = _load(args)
+    result = _solve(args, packing)
+    scene = result.scene
+    if args.vtu is not None:
+        refdem_io.write_vtu(
+            args.vtu, packing,
+            point_data={"potential": result.potentials,
+                        "current": result.particle_currents(),
+                        "joule_power": result.joule_power(),
+                        "coordination": scene.contacts.coordination().astype(float),
+                        "correction_alpha": np.asarray(scene.alpha)},
+            contacts=scene.contacts.pairs,
+            contact_data={"neck_radius": np.asarray(scene.neck_radii),
+                          "conductance": np.asarray(result.conductances),
+                          "current": result.branch_currents(),
+                          "capped": scene.capped.astype(float)},
+            overwrite=args.overwrite)
+        print(f"wrote {args.vtu}")
+    if args.spice is not None:
+        keep = scene.reduction.active[scene.contacts.pairs].all(axis=1)
+        active = scene.reduction.active
+        refdem_io.write_spice(args.spice, scene.contacts.pairs[keep], result.conductances[keep],
+                              top=scene.top[active[scene.top]],
+                              bottom=scene.bottom[active[scene.bottom]],
+                              voltage=result.voltage, overwrite=args.overwrite)
+        print(f"wrote {args.spice}")
+    print(f"effective conductivity {result.value:.6e} S/m")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser of the ``refdem`` command."""
+    parser = argparse.ArgumentParser(
+        prog="refdem",
+        description="Effective electrical conductivity of sintered sphere packings "
+                    "(DEM resistor-network model, Nisar et al. 2024).")
+    parser.add_argument("--version", action="version", version=f"refdem {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True)
+    conductivity = commands.add_parser("conductivity", help="compute kappa_eff of a packing")
+    _add_packing_options(conductivity)
+    conductivity.add_argument("--json", action="store_true", help="print JSON instead of text")
+    conductivity.set_defaults(run=_conductivity)
+    export = commands.add_parser("export", help="write VTU (ParaView) and/or a SPICE netlist")
+    _add_packing_options(export)
+    export.add_argument("--vtu", default=None, help="VTU file with potentials and currents")
+    export.add_argument("--spice", default=None, help="SPICE netlist for ngspice")
+    export.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    export.set_defaults(run=_export)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args))
+    except (RefdemError, FileExistsError) as error:
+        print(f"refdem: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
