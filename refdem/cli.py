@@ -151,7 +151,7 @@ def _export(args: argparse.Namespace) -> int:
             overwrite=args.overwrite)
         print(f"wrote {args.vtu}")
     if args.spice is not None:
-        keep = scene.reduction.active[scene.contacts.pairs].all(axis=1)
+        keep = scene.active_contacts
         active = scene.reduction.active
         refdem_io.write_spice(args.spice, scene.contacts.pairs[keep], result.conductances[keep],
                               top=scene.top[active[scene.top]],

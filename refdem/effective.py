@@ -90,6 +90,13 @@ class Scene:
         return int(np.count_nonzero(self.capped))
 
     @property
+    def active_contacts(self) -> np.ndarray:
+        """Contacts kept for the solve (both ends carry current), shape (m,) [-]."""
+        mask = np.zeros(len(self.contacts), dtype=bool)
+        mask[self.reduction.branches] = True
+        return mask
+
+    @property
     def n_corrected_particles(self) -> int:
         """Number of particles whose necks the correction scaled (alpha < 1) [-]."""
         return int(np.count_nonzero(self.alpha < 1.0))
@@ -187,7 +194,7 @@ class Scene:
             capacitances = diagonal * (np.mean(mass_based) / np.mean(diagonal))
         number = np.full(self.packing.n, -1, dtype=np.int64)
         number[system.free] = np.arange(system.free.size)
-        keep = self.reduction.active[self.contacts.pairs].all(axis=1)
+        keep = self.active_contacts
         dt = time_step(system, capacitances, options.dt,
                        branch_pairs=number[self.contacts.pairs[keep]],
                        branch_conductances=k[keep])
@@ -287,38 +294,34 @@ class Effective:
         return self.scene.n_corrected_particles
 
     def branch_currents(self) -> np.ndarray:
-        """Current in each contact from ``pairs[:, 0]`` to ``pairs[:, 1]`` (0 if removed) [A]."""
+        """Return the current in each contact, ``pairs[:, 0]`` to ``pairs[:, 1]`` [A].
+
+        Contacts removed before the solve (floating or dead-end) carry 0.
+        """
         potentials = np.nan_to_num(self.potentials, nan=0.0)
         flow = branch_currents(self.scene.contacts.pairs, self.conductances, potentials)
-        flow[~self.scene.reduction.active[self.scene.contacts.pairs].all(axis=1)] = 0.0
-        return _removed_zero(flow, self.scene)
+        flow[~self.scene.active_contacts] = 0.0
+        return flow
 
     def joule_power(self) -> np.ndarray:
-        """Joule power per particle: half of each incident branch's K dV^2 [W]."""
-        flow = self.branch_currents()
-        drop = np.where(flow != 0, flow / self.conductances, 0.0)
-        heat = 0.5 * flow * drop
-        pairs, n = self.scene.contacts.pairs, self.scene.packing.n
-        return np.bincount(pairs[:, 0], weights=heat, minlength=n) + np.bincount(
-            pairs[:, 1], weights=heat, minlength=n)
+        """Return the Joule power of each particle: half of each incident K dV^2 [W]."""
+        heat = 0.5 * self.branch_currents() ** 2 / self.conductances
+        return self._per_particle(heat)
 
     def particle_currents(self) -> np.ndarray:
-        """Current through each particle: half the sum of |branch currents| [A]."""
-        flow = np.abs(self.branch_currents())
-        pairs, n = self.scene.contacts.pairs, self.scene.packing.n
-        return 0.5 * (np.bincount(pairs[:, 0], weights=flow, minlength=n)
-                      + np.bincount(pairs[:, 1], weights=flow, minlength=n))
+        """Return the current through each particle: half the sum of |branch currents| [A]."""
+        return self._per_particle(0.5 * np.abs(self.branch_currents()))
 
     def kirchhoff_residuals(self) -> np.ndarray:
-        """Net current leaving each particle, ``(K V)_i``: ~0 at free particles [A]."""
+        """Return the net current leaving each particle, ``(K V)_i``: ~0 at free particles [A]."""
         potentials = np.nan_to_num(self.potentials, nan=0.0)
-        return node_currents(self.scene.contacts.pairs, self.branch_conductances_active(),
-                             potentials)
+        active = np.where(self.scene.active_contacts, self.conductances, 0.0)
+        return node_currents(self.scene.contacts.pairs, active, potentials)
 
-    def branch_conductances_active(self) -> np.ndarray:
-        """Branch conductances with removed contacts set to 0 [S]."""
-        keep = self.scene.reduction.active[self.scene.contacts.pairs].all(axis=1)
-        return np.where(keep, self.conductances, 0.0)
+    def _per_particle(self, values: np.ndarray) -> np.ndarray:
+        pairs, n = self.scene.contacts.pairs, self.scene.packing.n
+        return (np.bincount(pairs[:, 0], weights=values, minlength=n)
+                + np.bincount(pairs[:, 1], weights=values, minlength=n))
 
     def summary(self) -> dict[str, Any]:
         """Return the scalar facts as a JSON-ready mapping."""
@@ -373,11 +376,6 @@ class Effective:
                 f"{key} {value:.3f} s" for key, value in s["seconds"].items()),
         ]
         return "\n".join(lines)
-
-
-def _removed_zero(flow: np.ndarray, scene: Scene) -> np.ndarray:
-    flow[~np.isfinite(flow)] = 0.0
-    return flow
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
