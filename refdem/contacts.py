@@ -66,7 +66,7 @@ def _candidate_pairs(centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
     r_max = float(np.max(radii))
     large = radii > 0.5 * r_max
     if np.count_nonzero(large) > 0.5 * n:
-        return tree.query_pairs(2.0 * r_max, output_type="ndarray").astype(np.int64)
+        return tree.query_pairs(2.0 * r_max, output_type="ndarray").astype(np.int64, copy=False)
     small_index = np.flatnonzero(~large)
     large_index = np.flatnonzero(large)
     small_tree = cKDTree(centers[small_index])
@@ -112,16 +112,26 @@ def find_contacts(packing: Packing) -> Contacts:
     centers, radii = packing.centers, packing.radii
     pairs = _candidate_pairs(centers, radii)
     i, j = pairs[:, 0], pairs[:, 1]
-    distances = np.sqrt(np.sum((centers[i] - centers[j]) ** 2, axis=1))
-    overlaps = (radii[i] + radii[j]) - distances
+    # Squared distances one coordinate at a time (no (m, 3) temporaries), a
+    # slightly generous pre-filter on them, then the exact test h > 0.
+    squared = np.zeros(i.shape[0])
+    for axis in range(3):
+        column = np.ascontiguousarray(centers[:, axis])
+        squared += (column[i] - column[j]) ** 2
+    reach = radii[i] + radii[j]
+    near = squared <= reach * reach * (1.0 + 8.0 * np.finfo(float).eps)
+    i, j, squared, reach = i[near], j[near], squared[near], reach[near]
+    distances = np.sqrt(squared)
+    overlaps = reach - distances
     keep = overlaps > 0
-    pairs, distances, overlaps = pairs[keep], distances[keep], overlaps[keep]
+    i, j, distances, overlaps = i[keep], j[keep], distances[keep], overlaps[keep]
     coincident = np.flatnonzero(distances == 0)
     if coincident.size:
-        a, b = pairs[coincident[0]]
+        a, b = i[coincident[0]], j[coincident[0]]
         raise CoincidentCentresError(
             f"{coincident.size} pair(s) of particles share a centre, first: particles {a} and {b} "
             f"at {centers[a].tolist()}"
         )
-    order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-    return Contacts(pairs[order], distances[order], overlaps[order], packing.n)
+    order = np.argsort(i * np.int64(packing.n) + j)
+    pairs = np.column_stack([i[order], j[order]])
+    return Contacts(pairs, distances[order], overlaps[order], packing.n)
