@@ -26,7 +26,14 @@ from .contacts import Contacts, find_contacts
 from .electrodes import touching
 from .errors import InputError, NoContactsError, NonFiniteError
 from .explicit import ExplicitOptions, particle_capacitances, solve_explicit, time_step
-from .network import Reduction, branch_currents, condense, node_currents, reduce_network
+from .network import (
+    Reduction,
+    branch_currents,
+    condense,
+    dissipated_power,
+    node_currents,
+    reduce_network,
+)
 from .packing import Packing
 from .solvers import SolverReport, solve
 
@@ -143,21 +150,31 @@ class Scene:
             if full.shape != (self.packing.n,):
                 raise InputError(f"x0 must have shape ({self.packing.n},), got {full.shape}")
             guess = np.nan_to_num(full[system.free], nan=0.0)
-        if solver == "explicit":
+        if solver == "explicit" and system.rhs.size:
             options = explicit or ExplicitOptions()
             report = self._explicit(system, k, options, rtol, guess)
+        elif solver == "explicit":
+            # Every active particle is an electrode: nothing to iterate.
+            report = solve(system, method="direct")
         else:
             if explicit is not None:
                 raise InputError("explicit options are only used with solver='explicit'")
             report = solve(system, method=solver, rtol=rtol, x0=guess,
                            max_iterations=max_iterations)
-        potentials = self.reduction.fill_potentials(system.potentials(report.x))
+        solved = system.potentials(report.x)
         i_top, i_bottom = system.electrode_currents(report.x)
-        power = system.power(report.x)
-        current = 0.5 * (i_top - i_bottom)
+        # The current from the dissipated power, summed branch by branch:
+        # P = I dV at the solution, second-order accurate for an approximate
+        # one, and free of the cancellation that the electrode sums suffer
+        # when a strong branch joins nearly equal potentials.
+        active = self.reduction.branches
+        power = dissipated_power(self.contacts.pairs[active], k[active], solved)
+        current = power / voltage
         value = current * self.length / (voltage * self.area)
-        if not np.isfinite(value):
-            raise NonFiniteError(f"the solve gave a non-finite conductivity ({value})")
+        if not (np.isfinite(value) and value > 0):
+            raise NonFiniteError(f"the solve gave no finite current (kappa_eff = {value})")
+        conservation = abs(i_top + i_bottom) / current
+        potentials = self.reduction.fill_potentials(solved)
         seconds = dict(self.seconds, assembly=assembly, solve=report.seconds,
                        total=sum(self.seconds.values()) + time.perf_counter() - start)
         return Effective(
@@ -165,8 +182,7 @@ class Scene:
             current=float(current),
             current_top=i_top,
             current_bottom=i_bottom,
-            current_energy=power / voltage,
-            conservation=abs(i_top + i_bottom) / abs(i_top),
+            conservation=conservation,
             voltage=float(voltage),
             length=self.length,
             area=self.area,
@@ -226,14 +242,13 @@ class Effective:
     value : float
         kappa_eff = I L / (dV A), Eq. 28 [S/m].
     current : float
-        I = (I_top - I_bottom) / 2 [A].
+        I = P / dV with P = sum K_ij (V_i - V_j)^2 the dissipated power; it
+        equals I_top = -I_bottom at the exact solution, is second-order
+        accurate for an approximate one, and loses no digits to cancellation [A].
     current_top, current_bottom : float
         Electrode currents of Eq. 16 [A].
-    current_energy : float
-        Dissipated power / dV; equals I at the exact solution and is
-        second-order accurate (an upper bound) for an approximate one [A].
     conservation : float
-        ``|I_top + I_bottom| / |I_top|`` (Eq. 31 demands 0) [-].
+        ``|I_top + I_bottom| / I`` (Eq. 31 demands 0) [-].
     voltage : float
         dV [V].
     length, area : float
@@ -256,7 +271,6 @@ class Effective:
     current: float
     current_top: float
     current_bottom: float
-    current_energy: float
     conservation: float
     voltage: float
     length: float
@@ -332,7 +346,6 @@ class Effective:
             "current": self.current,
             "current_top": self.current_top,
             "current_bottom": self.current_bottom,
-            "current_energy": self.current_energy,
             "conservation": self.conservation,
             "voltage": self.voltage,
             "length": self.length,
@@ -362,7 +375,7 @@ class Effective:
             f"effective conductivity  {s['value']:.6e} S/m  ({s['relative']:.4%} of bulk)",
             f"current                 {s['current']:.6e} A  (top {s['current_top']:.6e}, "
             f"bottom {s['current_bottom']:.6e})",
-            f"conservation            {s['conservation']:.2e}  |I_top + I_bottom| / |I_top|",
+            f"conservation            {s['conservation']:.2e}  |I_top + I_bottom| / I",
             f"length, area            {s['length']:.6e} m, {s['area']:.6e} m^2 (axis {s['axis']})",
             f"particles, contacts     {s['n_particles']}, {s['n_contacts']}  "
             f"(electrodes: {s['n_top']} top, {s['n_bottom']} bottom)",

@@ -19,6 +19,7 @@ __all__ = [
     "ElectrodeError",
     "NoPathError",
     "ConvergenceError",
+    "SingularSystemError",
     "FileFormatError",
 ]
 
@@ -65,6 +66,10 @@ class NoPathError(RefdemError):
 
 class ConvergenceError(RefdemError):
     """An iterative solver did not reach its stopping rule within its budget."""
+
+
+class SingularSystemError(RefdemError):
+    """The condensed conductance matrix is numerically singular (extreme conductance contrast)."""
 
 
 class FileFormatError(InputError):

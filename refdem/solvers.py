@@ -19,12 +19,13 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import scipy.sparse.linalg as spla
 from threadpoolctl import threadpool_limits
 
-from .errors import ConvergenceError, InputError
+from .errors import ConvergenceError, InputError, SingularSystemError
 from .network import CondensedSystem
 
 __all__ = ["SolverReport", "solve", "SOLVERS", "AUTO_DIRECT_LIMIT", "has_cholmod"]
@@ -37,8 +38,11 @@ AUTO_DIRECT_LIMIT = 5_000
 #: Iteration budget of the first (Jacobi-CG) stage of ``solver="auto"``.
 AUTO_CG_BUDGET = 3_000
 
-#: Number of extra CG iterations used by the Hestenes-Stiefel error estimate.
-ESTIMATE_DELAY = 8
+#: Extra iterations used by the Hestenes-Stiefel error estimate, per
+#: preconditioner: the estimate of step k needs steps k..k+d-1, and its
+#: neglected tail shrinks like rho^(2d) with rho the contraction per step
+#: (~0.9 for Jacobi-CG here, ~0.1-0.2 for AMG-CG; docs/performance.md).
+ESTIMATE_DELAY = {"cg": 8, "amg": 3}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,20 +94,37 @@ def _direct(system: CondensedSystem, rtol: float, x0: np.ndarray | None,
     del rtol, x0
     start = time.perf_counter()
     matrix, rhs = system.matrix, system.rhs
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _factorise_and_solve(system, matrix, rhs, backend, start)
+
+
+def _factorise_and_solve(system: CondensedSystem, matrix: Any, rhs: np.ndarray,
+                         backend: str | None, start: float) -> SolverReport:
     if backend is None:
         backend = "cholmod" if has_cholmod() else "superlu"
-    if backend == "cholmod":
-        from sksparse.cholmod import cholesky
-
-        factor = cholesky(matrix.tocsc(), ordering_method="default")
-        apply: Callable[[np.ndarray], np.ndarray] = factor
-    elif backend == "superlu":
-        # A symmetric fill-reducing ordering and no pivoting: K_uu is SPD.
-        lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-        apply = lu.solve
-    else:
+    if backend not in ("cholmod", "superlu"):
         raise InputError(f"unknown direct backend {backend!r}; use 'cholmod' or 'superlu'")
+    try:
+        if backend == "cholmod":
+            from sksparse.cholmod import CholmodError, cholesky
+
+            try:
+                factor = cholesky(matrix.tocsc(), ordering_method="default")
+            except CholmodError as error:
+                raise RuntimeError(str(error)) from error
+            apply: Callable[[np.ndarray], np.ndarray] = factor
+        else:
+            # A symmetric fill-reducing ordering and no pivoting: K_uu is SPD.
+            lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+            apply = lu.solve
+    except RuntimeError as error:
+        diagonal = matrix.diagonal()
+        raise SingularSystemError(
+            f"the conductance matrix K_uu is numerically singular ({error}); the diagonal spans "
+            f"{diagonal.min():.3g}..{diagonal.max():.3g} S: float64 cannot resolve this "
+            "conductance contrast"
+        ) from error
     x = apply(rhs)
     residual = rhs - matrix @ x
     # One step of iterative refinement with the same factor.
@@ -116,10 +137,33 @@ def _direct(system: CondensedSystem, rtol: float, x0: np.ndarray | None,
                         error_estimate=estimate, seconds=time.perf_counter() - start)
 
 
+def _smallest_ritz_value(alphas: list[float], betas: list[float]) -> float:
+    """Smallest eigenvalue of the Lanczos tridiagonal built from the PCG coefficients."""
+    from scipy.linalg import eigvalsh_tridiagonal
+
+    a = np.asarray(alphas)
+    b = np.asarray(betas[: len(alphas) - 1])
+    diagonal = 1.0 / a
+    diagonal[1:] += b / a[:-1]
+    off = np.sqrt(b) / a[:-1]
+    if a.size == 1:
+        return float(diagonal[0])
+    return float(eigvalsh_tridiagonal(diagonal, off, select="i", select_range=(0, 0),
+                                      lapack_driver="stebz")[0])
+
+
 def _pcg(system: CondensedSystem, rtol: float, x0: np.ndarray | None,
          preconditioner: Callable[[np.ndarray], np.ndarray], name: str, max_iterations: int,
          start: float) -> SolverReport:
-    """Preconditioned CG with the stopping rule of the module docstring."""
+    """Preconditioned CG with the stopping rule of the module docstring.
+
+    The energy error ``||e_k||_K^2 = P(x_k) - P*`` is estimated from below by
+    the Hestenes-Stiefel sum over the next ``d`` steps and from above by
+    ``r_k . z_k / theta_min``, with theta_min the smallest Ritz value of the
+    preconditioned operator (which approaches lambda_min from above, so this
+    bound holds once the extreme Ritz value has converged); the rule uses the
+    larger of the two.
+    """
     matrix, rhs = system.matrix, system.rhs
     x = np.zeros_like(rhs) if x0 is None else np.array(x0, dtype=float)
     r = rhs - matrix @ x
@@ -128,11 +172,15 @@ def _pcg(system: CondensedSystem, rtol: float, x0: np.ndarray | None,
     gamma = float(r @ z)
     # alpha_k * gamma_k is the decrease of ||e||_K^2 at step k (Hestenes-Stiefel).
     decrease: list[float] = []
+    alphas: list[float] = []
+    betas: list[float] = []
+    gammas: list[float] = []
     powers: list[float] = []
     estimates: list[float] = []
     mismatches: list[float] = []
     residuals: list[float] = []
     dv = system.voltage
+    delay = ESTIMATE_DELAY[name]
     converged = False
     iteration = 0
     estimate = np.inf
@@ -140,29 +188,36 @@ def _pcg(system: CondensedSystem, rtol: float, x0: np.ndarray | None,
         while iteration < max_iterations:
             power = system.power(x, r)
             powers.append(power)
+            gammas.append(gamma)
             residuals.append(float(np.linalg.norm(r)))
             i_top, i_bottom = system.electrode_currents(x)
             i_energy = power / dv
             mismatch = max(abs(i_top + i_bottom), abs(i_top - i_energy),
                            abs(-i_bottom - i_energy)) / abs(i_energy) if power > 0 else np.inf
             mismatches.append(mismatch)
-            if iteration >= ESTIMATE_DELAY:
-                lag = iteration - ESTIMATE_DELAY
-                estimate = sum(decrease[lag:iteration]) / powers[lag]
+            if iteration >= delay and powers[iteration - delay] > 0:
+                lag = iteration - delay
+                below = sum(decrease[lag:iteration]) / powers[lag]
+                above = gammas[lag] / _smallest_ritz_value(alphas, betas) / powers[lag]
+                estimate = max(below, above)
             estimates.append(estimate)
-            if gamma <= 0.0 or (estimate <= rtol and mismatch <= rtol):
-                converged = gamma >= 0.0
+            if gamma == 0.0 or (estimate <= rtol and mismatch <= rtol):
+                converged = mismatch <= rtol
                 break
             q = matrix @ p
             curvature = float(p @ q)
-            if curvature <= 0:
+            if not curvature > 0:
                 break
             alpha = gamma / curvature
             decrease.append(alpha * gamma)
+            alphas.append(alpha)
             x += alpha * p
             r -= alpha * q
             z = preconditioner(r)
             gamma_new = float(r @ z)
+            if not gamma_new >= 0:
+                break
+            betas.append(gamma_new / gamma)
             p *= gamma_new / gamma
             p += z
             gamma = gamma_new

@@ -134,7 +134,8 @@ def test_conservation_and_kirchhoff():
     free[scene.bottom] = False
     assert np.max(np.abs(residuals[free])) < 1e-11 * result.current
     assert_allclose(np.sum(residuals[scene.top]), result.current_top, rtol=1e-12)
-    assert_allclose(result.current_energy, result.current, rtol=1e-11)
+    assert_allclose(result.current_top, result.current, rtol=1e-11)
+    assert_allclose(-result.current_bottom, result.current, rtol=1e-11)
     assert_allclose(result.joule_power().sum(), result.current * result.voltage, rtol=1e-11)
 
 
