@@ -20,3 +20,12 @@ if [ ${#need_apt[@]} -gt 0 ]; then
 fi
 
 python3 -m pip install --quiet --disable-pip-version-check -e ".[test,verify,cholmod]"
+
+# The gmsh wheel (FEM meshes in verification/) links X11/OpenGL libraries.
+if ! python3 -c "import gmsh" >/dev/null 2>&1; then
+    echo "setup: apt-get install the libraries the gmsh wheel needs"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libglu1-mesa libgl1 libxrender1 \
+        libxcursor1 libxft2 libxinerama1 libfontconfig1 libx11-6 >/dev/null
+    python3 -c "import gmsh"
+fi
