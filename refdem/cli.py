@@ -52,7 +52,8 @@ def _add_packing_options(parser: argparse.ArgumentParser) -> None:
     physics.add_argument("--grain-boundary", nargs=2, type=float,
                          metavar=("THICKNESS", "FACTOR"),
                          help="grain-boundary layer: thickness [m] and conductivity factor [-]")
-    physics.add_argument("--particle-law", choices=["hemisphere", "constriction"],
+    physics.add_argument("--particle-law", choices=["hemisphere", "constriction", "fem"],
+                         help="particle law: Eq. 19 (1.08), 4 kappa a, or the FEM table",
                          default="hemisphere")
     physics.add_argument("--axis", choices=sorted(_AXES), default="z")
     physics.add_argument("--voltage", type=float, default=DEFAULT_VOLTAGE,

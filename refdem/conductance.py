@@ -8,6 +8,8 @@ conductance when it is modelled (Eq. 18).
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -19,6 +21,9 @@ __all__ = [
     "ParticleLaw",
     "hemisphere",
     "constriction",
+    "fem_table",
+    "FEM_TABLE_A_OVER_R",
+    "FEM_TABLE_K",
     "grain_boundary",
     "series",
     "branch_conductances",
@@ -86,6 +91,81 @@ def constriction(neck_radii: np.ndarray, radii: np.ndarray, conductivity: float)
     return 4.0 * conductivity * np.asarray(neck_radii, dtype=float)
 
 
+#: a/r of the FEM particle-law table [-] (equal spheres on the constant-volume neck).
+FEM_TABLE_A_OVER_R = (0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
+                      0.95, 0.99, 1.0)
+#: K_i / (pi kappa r_i) at :data:`FEM_TABLE_A_OVER_R` [-]: axisymmetric P2 FEM of the
+#: particle body of MODEL.md section 3 (sphere cut at the intersection plane plus its
+#: share of the constant-volume neck fill; neck face and equatorial disc at fixed
+#: potentials), Richardson-extrapolated over four meshes (observed orders 3.95-4.00,
+#: error estimates <= 5e-8).  ``verification/test_fem.py`` recomputes every entry with
+#: scikit-fem and checks it.  The last entry is exact: at the cap (h/r = 2/3, a = r) the
+#: body is a cylinder of radius r and length 2r/3, K / (pi kappa r) = 3/2.
+FEM_TABLE_K = (
+    0.0124693047, 0.0245650162, 0.0593322221, 0.1139663586, 0.1660948695,
+    0.2168089057, 0.3167833863, 0.4183352913, 0.5253531803, 0.6423649823,
+    0.7758621377, 0.9369883697, 1.1495848847, 1.2936961564, 1.4487380978,
+    1.5,
+)
+
+
+@functools.cache
+def _fem_spline():
+    from scipy.interpolate import CubicSpline
+
+    ratio = np.array(FEM_TABLE_A_OVER_R)
+    k = np.array(FEM_TABLE_K)
+    # pi kappa a / K is smooth in a/r and tends to pi/4 (the constriction 4 kappa a) at 0
+    return CubicSpline(np.concatenate([[0.0], ratio]), np.concatenate([[math.pi / 4.0], ratio / k]))
+
+
+def fem_table(neck_radii: np.ndarray, radii: np.ndarray, conductivity: float) -> np.ndarray:
+    r"""Particle conductance from the FEM-tabulated law (an alternative to Eq. 19).
+
+    .. math:: K_i = \frac{\pi \kappa a}{s(a / r_i)}
+
+    with s a cubic spline of :math:`\pi \kappa a / K` through
+    :data:`FEM_TABLE_K` and the exact small-neck limit :math:`s(0) = \pi / 4`
+    (:func:`constriction`).
+
+    Parameters
+    ----------
+    neck_radii : ndarray
+        Neck radius a [m], with 0 < a <= r_i.
+    radii : ndarray
+        Particle radius r_i [m].
+    conductivity : float
+        Bulk conductivity kappa [S/m].
+
+    Returns
+    -------
+    ndarray
+        Conductance of the particle between its centre plane and the neck [S].
+
+    Raises
+    ------
+    InputError
+        If some a / r_i lies outside (0, 1].
+
+    Notes
+    -----
+    Where it differs from 1.08 (verification/test_fem.py): the 1.08 law is
+    below this one by 5 % at a/r = 0.1, by 13 % at 0.01, by 8 % at 0.8 and by
+    28 % at the cap a = r, and within 3.3 % on 0.15 <= a/r <= 0.7.  The
+    spline matches fresh FEM values between the nodes to 1e-4.  The table is
+    for equal spheres; each particle of an unequal pair matches it at its own
+    a/r_i to 0.2 % (r2/r1 = 3 and 5 checked).
+    """
+    a = np.asarray(neck_radii, dtype=float)
+    t = a / np.asarray(radii, dtype=float)
+    bad = ~((t > 0.0) & (t <= 1.0 + 1e-12))
+    if np.any(bad):
+        k = int(np.flatnonzero(bad.ravel())[0])
+        raise InputError(f"particle law 'fem' needs 0 < a/r <= 1; got a/r = {t.ravel()[k]!r} "
+                         f"(entry {k})")
+    return np.pi * conductivity * a / _fem_spline()(np.minimum(t, 1.0))
+
+
 def grain_boundary(neck_radii: np.ndarray, conductivity: float, thickness: float,
                    factor: float) -> np.ndarray:
     r"""Grain-boundary conductance of a neck, Eq. 26 of Nisar et al. (2024).
@@ -131,11 +211,12 @@ def series(*conductances: np.ndarray) -> np.ndarray:
     return 1.0 / resistance
 
 
-_LAWS: dict[str, ParticleLaw] = {"hemisphere": hemisphere, "constriction": constriction}
+_LAWS: dict[str, ParticleLaw] = {"hemisphere": hemisphere, "constriction": constriction,
+                                 "fem": fem_table}
 
 
 def particle_law(law: str | ParticleLaw) -> ParticleLaw:
-    """Return the particle law named ``law`` ("hemisphere", "constriction") or ``law`` itself.
+    """Return the particle law named ``law`` ("hemisphere", "constriction", "fem") or ``law`` itself.
 
     Parameters
     ----------

@@ -39,7 +39,8 @@ Bodies (all axisymmetric about z, insulated except where a potential is set):
 - :func:`shell_body` -- hemispherical shell, radial field between curved
   electrodes: ``K = 2 pi kappa / (1/r_in - 1/r_out)``.
 
-:func:`particle_law_table` returns the tabulated FEM particle law and
+:func:`particle_law_table` returns refdem's tabulated FEM particle law
+(``refdem.conductance.FEM_TABLE_K``, law ``"fem"``) and
 :func:`tabulated_law` interpolates it with the refdem particle-law signature.
 """
 
@@ -55,6 +56,8 @@ import scipy.interpolate
 import scipy.optimize
 import scipy.sparse.linalg
 import threadpoolctl
+
+from refdem import conductance as refdem_conductance
 
 __all__ = [
     "Body",
@@ -498,23 +501,11 @@ def equal_particle_body(a_over_r: float, r: float = 1.0) -> tuple[Body, float]:
 
 
 # ----------------------------------------------------------------------------
-# the tabulated FEM particle law
+# the tabulated FEM particle law: the table lives in refdem.conductance (law "fem");
+# verification/test_fem.py recomputes every entry and the interpolation here.
 
-#: a/r and K/(pi kappa r) of :func:`particle_body` for equal spheres on the
-#: constant-volume neck, Richardson-extrapolated (see verification/test_fem.py,
-#: which recomputes every entry and checks it against this table).
-#: Computed with ``compute_particle_law(a_over_r, grading=0.4)`` (levels 0-3,
-#: observed orders 3.95-4.00, Richardson error estimates <= 5e-8).  The last
-#: entry is exact: at the cap (h/r = 2/3, a = r, x = 2r/3) the body is the
-#: cylinder of radius r and length 2r/3, K/(pi kappa r) = 3/2.
-_TABLE_A_OVER_R = (0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
-                   0.95, 0.99, 1.0)
-_TABLE_K = (
-    0.0124693047, 0.0245650162, 0.0593322221, 0.1139663586, 0.1660948695,
-    0.2168089057, 0.3167833863, 0.4183352913, 0.5253531803, 0.6423649823,
-    0.7758621377, 0.9369883697, 1.1495848847, 1.2936961564, 1.4487380978,
-    1.5,
-)
+_TABLE_A_OVER_R = refdem_conductance.FEM_TABLE_A_OVER_R
+_TABLE_K = refdem_conductance.FEM_TABLE_K
 
 
 def compute_particle_law(a_over_r: float, levels=(0, 1, 2, 3),
@@ -529,32 +520,10 @@ def compute_particle_law(a_over_r: float, levels=(0, 1, 2, 3),
 
 
 def particle_law_table() -> tuple[np.ndarray, np.ndarray]:
-    """The FEM particle law: ``a/r`` and ``K/(pi kappa r)`` (equal-sphere neck bodies).
-
-    Returns copies of the tabulated values (Richardson-extrapolated FEM,
-    relative accuracy about 1e-8; the entry at ``a/r = 1`` is the exact capped
-    value 3/2).  The limit ``a/r -> 0`` is ``K/(pi kappa r) -> (4/pi) a/r``
-    (constriction), approached slowly (``K/(4 kappa a) = 0.979`` at 0.01).
-    """
+    """refdem's FEM particle law table: ``a/r`` and ``K/(pi kappa r)`` (copies)."""
     return np.array(_TABLE_A_OVER_R), np.array(_TABLE_K)
 
 
 def tabulated_law(neck_radii, radii, conductivity) -> np.ndarray:
-    """Particle conductance from the FEM table, refdem particle-law signature.
-
-    Interpolates ``pi kappa a / K`` (smooth, ``pi/4`` at ``a/r = 0``) in
-    ``a/r`` with a cubic spline through the table and the constriction limit.
-    Checked against fresh FEM values between the nodes to better than 1e-4
-    for ``0.2 <= a/r <= 0.61`` (verification/test_fem.py); below ``a/r = 0.01``
-    it interpolates towards the exact limit ``4 kappa a`` (not checked; the
-    whole span there is 2 %).  The table is for equal spheres; for unequal
-    pairs each particle's own body differs slightly (see the (b) check).
-    Raises ``ValueError`` outside ``0 < a/r <= 1``.
-    """
-    ratio, k = particle_law_table()
-    t = np.asarray(neck_radii, dtype=float) / np.asarray(radii, dtype=float)
-    if np.any(t <= 0) or np.any(t > ratio[-1] * (1 + 1e-12)):
-        raise ValueError(f"a/r outside the tabulated range (0, {ratio[-1]}]")
-    spline = scipy.interpolate.CubicSpline(
-        np.concatenate([[0.0], ratio]), np.concatenate([[math.pi / 4.0], ratio / k]))
-    return np.pi * conductivity * np.asarray(neck_radii, dtype=float) / spline(t)
+    """refdem's FEM-tabulated particle law, :func:`refdem.conductance.fem_table`."""
+    return refdem_conductance.fem_table(neck_radii, radii, conductivity)

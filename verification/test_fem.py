@@ -275,9 +275,10 @@ def test_fem_particle_law(report):
         f"but slowly: K/(4 kappa a) = {fem_k[0] / (4 / math.pi * 0.01):.3f} at 0.01), and "
         f"{dev[0.8]:+.1%} at 0.8, {dev[0.9]:+.1%} at 0.9, {1.08 / 1.5 - 1:+.1%} at the cap "
         "a = r (the body is then a cylinder r x 2r/3, K/(pi kappa r) = 3/2 exactly). "
-        "verification/fem.py: particle_law_table() returns this FEM table and "
-        "tabulated_law(neck_radii, radii, conductivity) interpolates it with refdem's "
-        "particle-law signature."))
+        "refdem ships this table as the alternative particle law 'fem' "
+        "(refdem.conductance.fem_table, a cubic spline of pi kappa a / K through the table "
+        "and the exact limit pi/4 at a/r = 0); the 'tabulated FEM law vs fresh FEM' rows "
+        "check refdem's own table entries."))
     _law_figure(report, fem_k, law_k)
 
 
@@ -458,3 +459,49 @@ def _control_figure(report, table_t, table_k, flat):
     fig.tight_layout()
     report.figure(CONTROL, "fem_control_flat_cut", fig)
     plt.close(fig)
+
+
+# ---------------------------------------------------------------------------- what the FEM law changes
+
+EFFECT = "Continuum check: what the FEM-tabulated law changes in kappa_eff"
+
+
+def _law_effect_cases():
+    import refdem.data
+
+    return [("demo packing (bundled, 16,184 particles)", refdem.data.demo_packing())]
+
+
+def test_fem_law_effect_on_kappa_eff(report):
+    """kappa_eff with particle_law='fem' vs the default 1.08 law on the bundled packings.
+
+    Independent check: every branch conductance changes by a factor between m and M
+    (the per-branch ratio K_fem / K_1.08), so by Rayleigh monotonicity and linearity
+    kappa_eff changes by a factor in [m, M].
+    """
+    import refdem
+
+    rows = []
+    for name, packing in _law_effect_cases():
+        scene = refdem.prepare(packing)
+        hemi = scene.effective_conductivity(conductivity=KAPPA, solver="direct")
+        tab = scene.effective_conductivity(conductivity=KAPPA, particle_law="fem", solver="direct")
+        ratio = tab.conductances / hemi.conductances
+        change = tab.value / hemi.value
+        assert report.bound(EFFECT, f"{name}: kappa_fem / kappa_1.08 >= min branch ratio "
+                            f"{ratio.min():.4f} (less 1e-10)", change - ratio.min(), -1e-10, below=False)
+        assert report.bound(EFFECT, f"{name}: kappa_fem / kappa_1.08 <= max branch ratio "
+                            f"{ratio.max():.4f} (plus 1e-10)", change - ratio.max(), 1e-10)
+        a_over_r = scene.neck_radii / packing.radii[scene.contacts.pairs].min(axis=1)
+        q = np.quantile(a_over_r, [0.1, 0.5, 0.9])
+        rows.append([name, hemi.value, tab.value, f"{change - 1:+.2%}",
+                     f"{ratio.min():.4f} .. {ratio.max():.4f}",
+                     f"{q[0]:.3f} / {q[1]:.3f} / {q[2]:.3f}"])
+    report.table("kappa_eff with the FEM-tabulated particle law vs 1.08 (kappa = 9.8e5 S/m, "
+                 "constant-volume neck, correction on, direct solver)",
+                 ["packing", "kappa_eff 1.08 [S/m]", "kappa_eff FEM [S/m]", "change",
+                  "branch ratio range", "a/r_min of necks: 10 / 50 / 90 %"], rows)
+    report.note(EFFECT, (
+        "The FEM law raises every branch conductance where a/r lies outside the band where "
+        "1.08 fits; kappa_eff moves by the conductance-weighted mean of the branch ratios, "
+        "which must lie between their extremes (asserted)."))
