@@ -162,7 +162,10 @@ def _pcg(system: CondensedSystem, rtol: float, x0: np.ndarray | None,
     ``r_k . z_k / theta_min``, with theta_min the smallest Ritz value of the
     preconditioned operator (which approaches lambda_min from above, so this
     bound holds once the extreme Ritz value has converged); the rule uses the
-    larger of the two.
+    larger of the two.  The upper bound costs a tridiagonal eigenvalue, so it
+    is computed only at iterations where the lower estimate and the current
+    mismatch already meet ``rtol``; the history's ``energy_error_estimate``
+    is the lower estimate elsewhere.
     """
     matrix, rhs = system.matrix, system.rhs
     x = np.zeros_like(rhs) if x0 is None else np.array(x0, dtype=float)
@@ -197,9 +200,11 @@ def _pcg(system: CondensedSystem, rtol: float, x0: np.ndarray | None,
             mismatches.append(mismatch)
             if iteration >= delay and powers[iteration - delay] > 0:
                 lag = iteration - delay
-                below = sum(decrease[lag:iteration]) / powers[lag]
-                above = gammas[lag] / _smallest_ritz_value(alphas, betas) / powers[lag]
-                estimate = max(below, above)
+                estimate = sum(decrease[lag:iteration]) / powers[lag]
+                # The upper bound needs a tridiagonal eigenvalue: only where it can stop.
+                if estimate <= rtol and mismatch <= rtol:
+                    above = gammas[lag] / _smallest_ritz_value(alphas, betas) / powers[lag]
+                    estimate = max(estimate, above)
             estimates.append(estimate)
             if gamma == 0.0 or (estimate <= rtol and mismatch <= rtol):
                 converged = mismatch <= rtol

@@ -92,6 +92,20 @@ class Report:
         self.figures.append((check, name, f"figures/{name}.png"))
         return path
 
+    def stale_against(self, path: str | os.PathLike) -> list[str]:
+        """Differences between this run's (check, case, verdict) rows and a documented list."""
+        try:
+            documented = {(c, k): bool(p) for c, k, p in json.loads(pathlib.Path(path).read_text())}
+        except (OSError, ValueError) as error:
+            return [f"cannot read {path}: {error}"]
+        current = {(row.check, row.case): row.passed for row in self.rows}
+        problems = [f"new case {k!r} ({c})" for c, k in current.keys() - documented.keys()]
+        problems += [f"case gone: {k!r} ({c})" for c, k in documented.keys() - current.keys()]
+        problems += [f"verdict changed: {k!r} ({c}) now {'pass' if current[c, k] else 'outside'}"
+                     for (c, k) in current.keys() & documented.keys()
+                     if current[c, k] != documented[c, k]]
+        return sorted(problems)
+
     # ------------------------------------------------------------------ output
     def write(self, outcome: str) -> None:
         REPORT_DIR.mkdir(parents=True, exist_ok=True)
