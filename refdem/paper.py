@@ -1,0 +1,569 @@
+"""The paper's study (Nisar et al. 2024, section 4; MODEL.md 7): calibration and validation.
+
+Pipeline::
+
+    four snapshots (Table 1 porosities) --prepare--> Scene per sample (geometry, once)
+        --kappa without grain boundary--> Fig. 8
+        --calibrate eps / delta_gb on sample 2--> Fig. 9 (map), the fitted line
+        --validate on samples 1, 3, 4--> Fig. 10
+        --ablations, explicit run (Fig. 7), neck statistics (Fig. 6)
+
+The grain-boundary conductance (Eq. 26) is ``K_c = eps kappa pi a^2 / delta_gb``:
+only the ratio ``lam = eps / delta_gb`` [1/m] enters, so the calibration has
+one parameter and the map's iso-lines are straight lines ``eps = lam delta_gb``
+through the origin.  Every sweep over ``lam`` reuses each sample's contacts,
+necks and electrodes (a :class:`~refdem.effective.Scene`) and warm-starts the
+solver from the previous potentials.
+
+:func:`run_study` does the whole study; :mod:`refdem.paper_report` writes its
+folder (figures, ``summary.json``, ``summary.md``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from scipy import optimize
+
+from .effective import Effective, Scene, prepare
+from .electrodes import layers
+from .errors import InputError
+from .explicit import ExplicitOptions
+from .packing import Cylinder, Packing
+
+__all__ = [
+    "BULK_CONDUCTIVITY",
+    "CALIBRATION_SAMPLE",
+    "MAP_FACTORS",
+    "MAP_THICKNESSES",
+    "Measurement",
+    "PAPER_EPS",
+    "PAPER_THICKNESS",
+    "RatioCurve",
+    "SampleResult",
+    "Study",
+    "TABLE1",
+    "calibrate",
+    "calibration_map",
+    "hashin_shtrikman_upper",
+    "kappa_at_ratio",
+    "ratio_curve",
+    "run_study",
+]
+
+#: Bulk conductivity of NiAl used by the paper [S/m].
+BULK_CONDUCTIVITY = 9.8e5
+#: The paper's chosen pair on the calibration map (section 4.3): eps [-], delta_gb [m].
+PAPER_EPS = 0.16
+PAPER_THICKNESS = 0.23e-6
+#: The paper's parametric study (Fig. 9): delta_gb 0.1-0.3 um, eps 0.1-0.5.
+MAP_THICKNESSES = (0.1e-6, 0.3e-6)
+MAP_FACTORS = (0.1, 0.5)
+#: Sample the calibration is done on (Table 1 numbering).
+CALIBRATION_SAMPLE = 2
+#: Target relative accuracy of every kappa_eff in the study.
+RTOL = 1e-10
+
+
+@dataclasses.dataclass(frozen=True)
+class Measurement:
+    """One row of the paper's Table 1."""
+
+    sample: int
+    porosity: float
+    kappa: float  # [S/m]
+
+
+TABLE1 = (
+    Measurement(1, 0.216, 4.33e5),
+    Measurement(2, 0.164, 6.14e5),
+    Measurement(3, 0.106, 7.44e5),
+    Measurement(4, 0.050, 8.77e5),
+)
+
+
+def hashin_shtrikman_upper(porosity: float | np.ndarray, conductivity: float = BULK_CONDUCTIVITY):
+    """Hashin-Shtrikman upper bound for insulating pores: ``kappa 2 (1 - p) / (2 + p)`` [S/m]."""
+    p = np.asarray(porosity, dtype=float)
+    return conductivity * 2.0 * (1.0 - p) / (2.0 + p)
+
+
+def _layer(ratio: float) -> tuple[float, float]:
+    """A grain-boundary layer with ``eps / delta_gb = ratio`` (thickness 1 m, factor ratio)."""
+    return (1.0, float(ratio))
+
+
+def kappa_at_ratio(scene: Scene, ratio: float | None, *, conductivity: float = BULK_CONDUCTIVITY,
+                   particle_law: str = "hemisphere", x0: np.ndarray | None = None,
+                   rtol: float = RTOL, solver: str = "cg") -> Effective:
+    """kappa_eff of ``scene`` with the grain-boundary ratio ``eps / delta_gb`` [1/m] (None: none)."""
+    if ratio is not None and not (math.isfinite(ratio) and ratio > 0):
+        raise InputError(f"eps / delta_gb must be finite and > 0 [1/m], got {ratio!r}")
+    return scene.effective_conductivity(
+        conductivity=conductivity, grain_boundary=None if ratio is None else _layer(ratio),
+        particle_law=particle_law, solver=solver, rtol=rtol, x0=x0)
+
+
+@dataclasses.dataclass(frozen=True)
+class RatioCurve:
+    """kappa_eff as a function of ``lam = eps / delta_gb`` on ``[low, high]`` for one scene.
+
+    A Chebyshev interpolant in ``log lam`` through exact solves at its nodes;
+    ``check_error`` is its largest relative error at the check points
+    (exact solves between the nodes).
+    """
+
+    low: float
+    high: float
+    nodes: np.ndarray  # lam at the Chebyshev nodes [1/m]
+    values: np.ndarray  # kappa_eff there [S/m]
+    check_ratios: np.ndarray
+    check_error: float
+    solves: int
+    seconds: float
+
+    def __call__(self, ratio: float | np.ndarray) -> np.ndarray:
+        """Interpolated kappa_eff [S/m] at ``ratio`` [1/m] inside ``[low, high]``."""
+        lam = np.asarray(ratio, dtype=float)
+        if np.any(lam < self.low * (1 - 1e-12)) or np.any(lam > self.high * (1 + 1e-12)):
+            raise InputError(f"eps / delta_gb outside the curve's range [{self.low:.4g}, "
+                             f"{self.high:.4g}] 1/m")
+        return _barycentric(self._t(self.nodes), self.values, self._t(lam))
+
+    def _t(self, lam: np.ndarray) -> np.ndarray:
+        a, b = math.log(self.low), math.log(self.high)
+        return (2.0 * np.log(lam) - a - b) / (b - a)
+
+
+def _chebyshev_points(m: int) -> np.ndarray:
+    """Chebyshev points of the second kind on [-1, 1], ascending."""
+    return -np.cos(np.pi * np.arange(m) / (m - 1))
+
+
+def _barycentric(t_nodes: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Barycentric interpolation at Chebyshev points of the second kind (Berrut-Trefethen)."""
+    m = t_nodes.size
+    weights = np.ones(m)
+    weights[1::2] = -1.0
+    weights[0] *= 0.5
+    weights[-1] *= 0.5
+    t = np.atleast_1d(t)
+    diff = t[:, None] - t_nodes[None, :]
+    exact = diff == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = weights / diff
+        result = (w @ values) / w.sum(axis=1)
+    hit = exact.any(axis=1)
+    result[hit] = values[np.argmax(exact[hit], axis=1)]
+    return result
+
+
+def ratio_curve(scene: Scene, low: float, high: float, *, tolerance: float = 1e-7,
+                conductivity: float = BULK_CONDUCTIVITY, particle_law: str = "hemisphere",
+                start_nodes: int = 9, max_nodes: int = 65) -> RatioCurve:
+    """Build the :class:`RatioCurve` of ``scene``, refining until the check error <= tolerance.
+
+    The nodes of a Chebyshev grid of ``m`` points are reused by the grid of
+    ``2m - 1``; the check points are the midpoints (in the Chebyshev angle) of
+    the current grid, which are the new nodes of the next one, so no solve is
+    wasted.  Raises :class:`InputError` for a bad range and
+    :class:`~refdem.errors.ConvergenceError` if ``max_nodes`` is not enough.
+    """
+    if not (0 < low < high and math.isfinite(high)):
+        raise InputError(f"need 0 < low < high for the ratio range, got {low!r}, {high!r}")
+    start = time.perf_counter()
+    a, b = math.log(low), math.log(high)
+    cache: dict[float, float] = {}
+    previous: Effective | None = None
+
+    def kappa(t: float) -> float:
+        nonlocal previous
+        if t not in cache:
+            lam = math.exp(0.5 * (a + b) + 0.5 * (b - a) * t)
+            previous = kappa_at_ratio(scene, lam, conductivity=conductivity,
+                                      particle_law=particle_law,
+                                      x0=None if previous is None else previous.potentials)
+            cache[t] = previous.value
+        return cache[t]
+
+    m = start_nodes
+    while True:
+        t_nodes = _chebyshev_points(m)
+        values = np.array([kappa(float(t)) for t in t_nodes])
+        # midpoints in angle: the nodes the next grid adds
+        t_check = -np.cos(np.pi * (np.arange(m - 1) + 0.5) / (m - 1))
+        exact = np.array([kappa(float(t)) for t in t_check])
+        error = float(np.max(np.abs(_barycentric(t_nodes, values, t_check) / exact - 1.0)))
+        if error <= tolerance or 2 * m - 1 > max_nodes:
+            break
+        m = 2 * m - 1
+    if error > tolerance:
+        from .errors import ConvergenceError
+
+        raise ConvergenceError(f"kappa(eps/delta) interpolant error {error:.2e} > {tolerance:.1e} "
+                               f"with {m} nodes")
+    return RatioCurve(low, high, np.exp(0.5 * (a + b) + 0.5 * (b - a) * t_nodes), values,
+                      np.exp(0.5 * (a + b) + 0.5 * (b - a) * t_check), error, len(cache),
+                      time.perf_counter() - start)
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """The fitted grain-boundary ratio and what it means on the paper's map."""
+
+    eps_over_delta: float  # [1/m]
+    eps: float  # at delta_gb = PAPER_THICKNESS [-]
+    delta_gb: float  # = PAPER_THICKNESS [m]
+    target: float  # the experimental kappa matched [S/m]
+    kappa: float  # model kappa at the fit [S/m]
+    sensitivity: float  # d ln lam / d ln kappa at the fit [-]
+    paper_ratio: float  # the paper's eps / delta_gb [1/m]
+    kappa_at_paper_pair: float  # model kappa of the calibration sample at the paper's pair
+    solves: int
+    seconds: float
+
+    @property
+    def per_percent(self) -> float:
+        """Relative change of eps/delta_gb per 1 % error of the measured kappa [-]."""
+        return self.sensitivity * 0.01
+
+
+def calibrate(scene: Scene, target: float, *, low: float = 1e4, high: float = 1e9,
+              conductivity: float = BULK_CONDUCTIVITY, particle_law: str = "hemisphere"
+              ) -> Calibration:
+    """The ratio ``eps / delta_gb`` whose kappa_eff equals ``target`` on ``scene``.
+
+    kappa_eff grows monotonically with the ratio (Rayleigh: every K_c grows), from
+    0 to the value without grain boundary, so the root is unique; it is found by
+    Brent's method on ``log lam`` to a relative kappa mismatch of ~1e-9.  One
+    sample and one parameter: the least-squares fit is this root.
+
+    Raises
+    ------
+    InputError
+        If ``target`` is not below kappa_eff without grain boundary (no ratio can
+        reach it) or the root lies outside ``[low, high]``.
+    """
+    start = time.perf_counter()
+    solves = 0
+    previous: Effective | None = None
+
+    def kappa(lam: float) -> float:
+        nonlocal previous, solves
+        previous = kappa_at_ratio(scene, lam, conductivity=conductivity,
+                                  particle_law=particle_law,
+                                  x0=None if previous is None else previous.potentials)
+        solves += 1
+        return previous.value
+
+    ceiling = kappa_at_ratio(scene, None, conductivity=conductivity, particle_law=particle_law)
+    solves += 1
+    if not target < ceiling.value:
+        raise InputError(f"the experimental kappa {target:.4g} S/m is not below the model's "
+                         f"kappa without grain boundary ({ceiling.value:.4g} S/m): no "
+                         "grain-boundary resistance can reach it")
+    f_low, f_high = kappa(low) - target, kappa(high) - target
+    if not (f_low < 0 < f_high):
+        raise InputError(f"the ratio matching {target:.4g} S/m is outside [{low:.3g}, {high:.3g}] 1/m")
+    root = optimize.brentq(lambda s: kappa(math.exp(s)) - target, math.log(low), math.log(high),
+                           xtol=1e-12, rtol=1e-12)
+    lam = math.exp(root)
+    at = kappa_at_ratio(scene, lam, conductivity=conductivity, particle_law=particle_law,
+                        x0=previous.potentials)
+    step = 1e-4
+    up = kappa_at_ratio(scene, lam * math.exp(step), conductivity=conductivity,
+                        particle_law=particle_law, x0=at.potentials).value
+    down = kappa_at_ratio(scene, lam * math.exp(-step), conductivity=conductivity,
+                          particle_law=particle_law, x0=at.potentials).value
+    sensitivity = 2 * step / (math.log(up) - math.log(down))
+    paper = kappa_at_ratio(scene, PAPER_EPS / PAPER_THICKNESS, conductivity=conductivity,
+                           particle_law=particle_law, x0=at.potentials).value
+    solves += 5
+    return Calibration(lam, lam * PAPER_THICKNESS, PAPER_THICKNESS, target, at.value,
+                       sensitivity, PAPER_EPS / PAPER_THICKNESS, paper, solves,
+                       time.perf_counter() - start)
+
+
+def calibration_map(curve: RatioCurve, thicknesses: np.ndarray, factors: np.ndarray) -> np.ndarray:
+    """kappa_eff on the grid ``(factor, thickness)`` (rows: factors) from a ratio curve [S/m]."""
+    ratio = np.asarray(factors, dtype=float)[:, None] / np.asarray(thicknesses, dtype=float)[None, :]
+    return curve(ratio.ravel()).reshape(ratio.shape)
+
+
+@dataclasses.dataclass(frozen=True)
+class SampleResult:
+    """One sample of the study."""
+
+    sample: int
+    porosity: float  # of the snapshot (sum of sphere volumes)
+    porosity_target: float  # Table 1
+    kappa_experiment: float
+    kappa_no_gb: float
+    kappa_gb: float
+    rel_error: float  # (kappa_gb - kappa_experiment) / kappa_experiment
+    rel_error_no_gb: float
+    role: str  # "calibration" or "validation"
+    n_particles: int
+    n_contacts: int
+    n_removed: int
+    n_capped_necks: int
+    n_corrected_particles: int
+    conservation: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Study:
+    """Everything :func:`run_study` computed (see :mod:`refdem.paper_report`)."""
+
+    samples: tuple[SampleResult, ...]
+    calibration: Calibration
+    least_squares_all: dict[str, float]
+    curve: RatioCurve
+    map_thicknesses: np.ndarray
+    map_factors: np.ndarray
+    map_values: np.ndarray
+    map_seconds: float
+    ablations: tuple[dict[str, Any], ...]
+    explicit: dict[str, Any]
+    necks: tuple[dict[str, Any], ...]
+    seconds: dict[str, float]
+    scenes: tuple[Scene, ...] = dataclasses.field(repr=False, default=())
+
+
+def _check_snapshots(snapshots: Sequence[Packing]) -> None:
+    if len(snapshots) != len(TABLE1):
+        raise InputError(f"the study needs {len(TABLE1)} snapshots in Table 1 order, "
+                         f"got {len(snapshots)}")
+    for packing, row in zip(snapshots, TABLE1, strict=True):
+        if not isinstance(packing, Packing):
+            raise InputError(f"snapshot {row.sample} is not a refdem.Packing")
+        p = packing.metadata.get("porosity")
+        if p is None:
+            raise InputError(f"snapshot {row.sample} has no metadata['porosity']")
+
+
+def _solve_samples(scenes, ratio, *, particle_law="hemisphere", conductivity=BULK_CONDUCTIVITY):
+    return [kappa_at_ratio(s, ratio, particle_law=particle_law, conductivity=conductivity)
+            for s in scenes]
+
+
+def _fit_all(scenes: Sequence[Scene], low: float, high: float) -> dict[str, float]:
+    """Least squares in log kappa over all four samples for the one ratio (an ablation)."""
+    targets = np.log([row.kappa for row in TABLE1])
+    cache: dict[float, np.ndarray] = {}
+
+    def residuals(s: float) -> np.ndarray:
+        if s not in cache:
+            cache[s] = np.log([e.value for e in _solve_samples(scenes, math.exp(s))]) - targets
+        return cache[s]
+
+    best = optimize.minimize_scalar(lambda s: float(residuals(s) @ residuals(s)),
+                                    bounds=(math.log(low), math.log(high)), method="bounded",
+                                    options={"xatol": 1e-6})
+    r = residuals(best.x)
+    return {"eps_over_delta": math.exp(best.x), "rms_log_error": float(np.sqrt(np.mean(r**2))),
+            "max_rel_error": float(np.max(np.abs(np.expm1(r)))), "evaluations": len(cache)}
+
+
+def _ablation(name: str, scenes: Sequence[Scene], *, particle_law: str = "hemisphere",
+              length_factor: Sequence[float] | None = None) -> dict[str, Any]:
+    """Kappa_eff without gb, the recalibrated ratio and the validation errors for one variant."""
+    no_gb = [kappa_at_ratio(s, None, particle_law=particle_law).value for s in scenes]
+    factor = list(length_factor) if length_factor is not None else [1.0] * len(scenes)
+    no_gb = [k * f for k, f in zip(no_gb, factor, strict=True)]
+    i_cal = CALIBRATION_SAMPLE - 1
+    target = TABLE1[i_cal].kappa / factor[i_cal]
+    try:
+        cal = calibrate(scenes[i_cal], target, particle_law=particle_law)
+    except InputError as error:
+        return {"name": name, "kappa_no_gb": no_gb, "eps_over_delta": None,
+                "kappa_gb": None, "rel_error": None, "note": str(error)}
+    with_gb = [kappa_at_ratio(s, cal.eps_over_delta, particle_law=particle_law).value * f
+               for s, f in zip(scenes, factor, strict=True)]
+    errors = [(k - row.kappa) / row.kappa for k, row in zip(with_gb, TABLE1, strict=True)]
+    return {"name": name, "kappa_no_gb": no_gb, "eps_over_delta": cal.eps_over_delta,
+            "kappa_gb": with_gb, "rel_error": errors,
+            "max_validation_error": max(abs(e) for i, e in enumerate(errors) if i != i_cal),
+            "note": ""}
+
+
+def _neck_statistics(scene: Scene, bins: np.ndarray) -> dict[str, Any]:
+    pairs = scene.contacts.pairs
+    r_min = np.minimum(scene.packing.radii[pairs[:, 0]], scene.packing.radii[pairs[:, 1]])
+    ratio = scene.neck_radii / r_min
+    counts, _ = np.histogram(ratio, bins=bins)
+    return {"a_over_rmin": ratio, "counts": counts, "bins": bins,
+            "mean": float(ratio.mean()), "median": float(np.median(ratio)),
+            "capped_fraction": float(scene.capped.mean()),
+            "coordination": 2.0 * len(pairs) / scene.packing.n}
+
+
+def _record_nodes(scene: Scene, count: int = 5) -> tuple[int, ...]:
+    """Free particles nearest the axis at evenly spaced heights (Fig. 7b)."""
+    packing = scene.packing
+    z = packing.centers[:, scene.axis]
+    free = np.setdiff1d(np.flatnonzero(scene.reduction.active), np.concatenate([scene.top,
+                                                                                  scene.bottom]))
+    low, high = z[scene.bottom].mean(), z[scene.top].mean()
+    lateral = np.delete(packing.centers, scene.axis, axis=1)
+    chosen = []
+    for f in np.linspace(0.1, 0.9, count):
+        target = low + f * (high - low)
+        score = np.abs(z[free] - target) + 0.25 * np.linalg.norm(lateral[free], axis=1)
+        chosen.append(int(free[np.argmin(score)]))
+    return tuple(chosen)
+
+
+def _explicit_study(scene: Scene, reference: Effective, *, beta: float = 2e-4,
+                    target: float = 1e-6, budget: int = 200_000) -> dict[str, Any]:
+    """The paper's scheme on one sample: where its rule stops and what 1e-6 takes."""
+    from .errors import ConvergenceError, NonFiniteError
+
+    nodes = _record_nodes(scene)
+    scale = scene.length / (reference.voltage ** 2 * scene.area)
+    runs: dict[str, Any] = {}
+    for label, options in (
+        ("paper rule, Gershgorin dt", ExplicitOptions(stopping="paper", beta=beta,
+                                                      record_nodes=nodes, max_iterations=budget)),
+        ("currents rule 1e-6, Gershgorin dt", ExplicitOptions(stopping="currents",
+                                                              record_nodes=nodes,
+                                                              max_iterations=budget)),
+        ("paper rule, paper dt (Eq. 43 per contact)", ExplicitOptions(
+            stopping="paper", beta=beta, dt="paper", record_nodes=nodes, max_iterations=budget)),
+    ):
+        start = time.perf_counter()
+        try:
+            result = scene.effective_conductivity(conductivity=reference.conductivity,
+                                                  solver="explicit", explicit=options,
+                                                  rtol=target)
+            history = result.solver.history
+            outcome = "stopped"
+            value = result.value
+        except (ConvergenceError, NonFiniteError) as error:
+            history = getattr(error, "history", None) or getattr(
+                getattr(error, "report", None), "history", None) or {}
+            outcome = f"failed: {type(error).__name__}: {error}"
+            value = math.nan
+        dt = float(history["dt"]) if "dt" in history else None
+        kappa = np.asarray(history.get("power", []), dtype=float) * scale
+        error_k = np.abs(kappa / reference.value - 1.0)
+        within = np.flatnonzero(error_k > target)
+        reached = (int(within[-1]) + 1 if within.size else 0) if error_k.size else None
+        if reached is not None and reached >= error_k.size:
+            reached = None
+        runs[label] = {
+            "outcome": outcome, "iterations": int(kappa.size), "kappa": value,
+            "error_at_stop": float(abs(value / reference.value - 1)) if math.isfinite(value)
+            else math.nan,
+            "iterations_to_target": reached, "seconds": time.perf_counter() - start, "dt": dt,
+            "history": {k: np.asarray(v) for k, v in history.items()},
+            "kappa_history": kappa, "error_history": error_k,
+        }
+    return {"record_nodes": nodes, "runs": runs, "reference": reference.value, "target": target,
+            "beta": beta, "potentials": reference.potentials}
+
+
+def run_study(snapshots: Sequence[Packing], *, explicit: bool = True, ablations: bool = True,
+              progress: Callable[[str], None] | None = None) -> Study:
+    """Run the paper's study on four snapshots in Table 1 order.
+
+    Parameters
+    ----------
+    snapshots : sequence of Packing
+        Samples 1-4 (porosities of Table 1), each with ``metadata["porosity"]``.
+    explicit : bool
+        Also run the paper's explicit scheme on the calibration sample (Fig. 7).
+    ablations : bool
+        Also compute the ablation rows.
+    progress : callable, optional
+        Called with a short text before each stage.
+
+    Returns
+    -------
+    Study
+    """
+    _check_snapshots(snapshots)
+    say = progress or (lambda text: None)
+    seconds: dict[str, float] = {}
+    start = time.perf_counter()
+    say("geometry: contacts, necks, electrodes of the four samples")
+    scenes = [prepare(p) for p in snapshots]
+    seconds["prepare"] = time.perf_counter() - start
+
+    say("kappa_eff without grain boundary (Fig. 8)")
+    t0 = time.perf_counter()
+    no_gb = _solve_samples(scenes, None)
+    seconds["no_gb"] = time.perf_counter() - t0
+
+    say("calibration on sample 2 (Fig. 9)")
+    t0 = time.perf_counter()
+    i_cal = CALIBRATION_SAMPLE - 1
+    calibration = calibrate(scenes[i_cal], TABLE1[i_cal].kappa)
+    seconds["calibration"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    low = MAP_FACTORS[0] / MAP_THICKNESSES[1]
+    high = MAP_FACTORS[1] / MAP_THICKNESSES[0]
+    curve = ratio_curve(scenes[i_cal], low, high)
+    thicknesses = np.linspace(*MAP_THICKNESSES, 21)
+    factors = np.linspace(*MAP_FACTORS, 21)
+    values = calibration_map(curve, thicknesses, factors)
+    seconds["map"] = time.perf_counter() - t0
+
+    say("validation on samples 1, 3, 4 (Fig. 10)")
+    t0 = time.perf_counter()
+    with_gb = _solve_samples(scenes, calibration.eps_over_delta)
+    seconds["validation"] = time.perf_counter() - t0
+    samples = []
+    for packing, scene, row, a, b in zip(snapshots, scenes, TABLE1, no_gb, with_gb, strict=True):
+        samples.append(SampleResult(
+            sample=row.sample, porosity=float(packing.metadata["porosity"]),
+            porosity_target=row.porosity, kappa_experiment=row.kappa, kappa_no_gb=a.value,
+            kappa_gb=b.value, rel_error=(b.value - row.kappa) / row.kappa,
+            rel_error_no_gb=(a.value - row.kappa) / row.kappa,
+            role="calibration" if row.sample == CALIBRATION_SAMPLE else "validation",
+            n_particles=packing.n, n_contacts=len(scene.contacts), n_removed=a.n_removed,
+            n_capped_necks=scene.n_capped_necks, n_corrected_particles=scene.n_corrected_particles,
+            conservation=max(a.conservation, b.conservation)))
+
+    rows: list[dict[str, Any]] = []
+    fit_all: dict[str, float] = {}
+    if ablations:
+        say("ablations")
+        t0 = time.perf_counter()
+        fit_all = _fit_all(scenes, 1e4, 1e9)
+        rows.append(_ablation("baseline: constant-volume neck, correction, 1.08 law", scenes))
+        rows.append(_ablation("Coble neck", [prepare(p, neck="coble") for p in snapshots]))
+        rows.append(_ablation("no grain-boundary-fraction correction",
+                              [prepare(p, correction=False) for p in snapshots]))
+        rows.append(_ablation("particle law: FEM table", scenes, particle_law="fem"))
+        heights = []
+        for packing, scene in zip(snapshots, scenes, strict=True):
+            if isinstance(packing.domain, Cylinder):
+                heights.append(scene.length / (packing.domain.z_max - packing.domain.z_min))
+            else:
+                low_z, high_z = packing.bounds(scene.axis)
+                heights.append(scene.length / (high_z - low_z))
+        rows.append(_ablation("L = domain height (electrode planes), not centre distance",
+                              scenes, length_factor=[1.0 / h for h in heights]))
+        for thickness in (5e-6, 10e-6):
+            rows.append(_ablation(
+                f"electrodes: layers {thickness * 1e6:g} um thick",
+                [prepare(p, electrodes=layers(p, thickness=thickness)) for p in snapshots]))
+        seconds["ablations"] = time.perf_counter() - t0
+
+    bins = np.linspace(0.0, 1.0, 41)
+    necks = tuple(_neck_statistics(s, bins) for s in scenes)
+    explicit_result: dict[str, Any] = {}
+    if explicit:
+        say("the paper's explicit scheme on sample 2 (Fig. 7)")
+        t0 = time.perf_counter()
+        explicit_result = _explicit_study(scenes[i_cal], no_gb[i_cal])
+        seconds["explicit"] = time.perf_counter() - t0
+    seconds["total"] = time.perf_counter() - start
+    return Study(tuple(samples), calibration, fit_all, curve, thicknesses, factors, values,
+                 seconds["map"], tuple(rows), explicit_result, necks, seconds, tuple(scenes))

@@ -1,0 +1,377 @@
+"""Write a :class:`refdem.paper.Study` to a folder: figures, ``summary.json``, ``summary.md``.
+
+The folder gets the counterparts of the paper's figures (``fig6_necks.png`` ..
+``fig10_validation.png``), ``summary.json`` (every number; the list
+``samples`` and the mapping ``calibration`` are the stable part) and
+``summary.md`` (the headline table, the calibration, the ablations and the
+explicit scheme's run, with the reasons where a validation error exceeds 10 %).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+from typing import Any
+
+import numpy as np
+
+from .paper import (
+    MAP_FACTORS,
+    MAP_THICKNESSES,
+    PAPER_EPS,
+    PAPER_THICKNESS,
+    TABLE1,
+    Study,
+    hashin_shtrikman_upper,
+)
+
+__all__ = ["headline", "summary", "write", "FIGURES"]
+
+#: Figure files written by :func:`write`.
+FIGURES = ("fig6_necks.png", "fig7_explicit.png", "fig8_no_grain_boundary.png",
+           "fig9_calibration_map.png", "fig10_validation.png")
+#: Validation errors above this get an explanation in the summary.
+EXPLAIN_ABOVE = 0.10
+
+
+def _number(value: Any) -> Any:
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.ndarray):
+        return [_number(v) for v in value.tolist()]
+    if isinstance(value, (list, tuple)):
+        return [_number(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _number(v) for k, v in value.items()}
+    return value
+
+
+def summary(study: Study) -> dict[str, Any]:
+    """Every number of the study as plain JSON-ready data."""
+    cal = study.calibration
+    explicit = {}
+    if study.explicit:
+        explicit = {
+            "sample": 2, "reference_kappa": study.explicit["reference"],
+            "beta": study.explicit["beta"], "target": study.explicit["target"],
+            "record_nodes": list(study.explicit["record_nodes"]),
+            "runs": {name: {k: v for k, v in run.items()
+                            if k not in ("history", "kappa_history", "error_history")}
+                     for name, run in study.explicit["runs"].items()},
+        }
+    return _number({
+        "samples": [{
+            "sample": s.sample, "porosity": s.porosity, "porosity_table1": s.porosity_target,
+            "kappa_experiment": s.kappa_experiment, "kappa_no_gb": s.kappa_no_gb,
+            "kappa_gb": s.kappa_gb, "rel_error": s.rel_error, "rel_error_no_gb": s.rel_error_no_gb,
+            "role": s.role, "hashin_shtrikman_upper": float(hashin_shtrikman_upper(s.porosity)),
+            "n_particles": s.n_particles, "n_contacts": s.n_contacts, "n_removed": s.n_removed,
+            "n_capped_necks": s.n_capped_necks, "n_corrected_particles": s.n_corrected_particles,
+            "conservation": s.conservation,
+        } for s in study.samples],
+        "calibration": {
+            "sample": 2, "eps_over_delta": cal.eps_over_delta, "eps": cal.eps,
+            "delta_gb": cal.delta_gb, "target_kappa": cal.target, "model_kappa": cal.kappa,
+            "dlnratio_dlnkappa": cal.sensitivity,
+            "ratio_change_per_percent_of_kappa": cal.per_percent,
+            "paper_eps": PAPER_EPS, "paper_delta_gb": PAPER_THICKNESS,
+            "paper_eps_over_delta": cal.paper_ratio,
+            "kappa_at_paper_pair": cal.kappa_at_paper_pair,
+            "solves": cal.solves, "seconds": cal.seconds,
+            "note": ("K_c depends on eps / delta_gb only: eps and delta_gb are the point of the "
+                     "fitted line eps = ratio * delta_gb at the paper's delta_gb = 0.23 um"),
+        },
+        "least_squares_all_samples": study.least_squares_all,
+        "map": {
+            "thickness_range": list(MAP_THICKNESSES), "factor_range": list(MAP_FACTORS),
+            "thicknesses": study.map_thicknesses, "factors": study.map_factors,
+            "kappa": study.map_values, "seconds": study.map_seconds,
+            "curve_nodes": int(study.curve.nodes.size), "curve_solves": study.curve.solves,
+            "curve_check_error": study.curve.check_error,
+        },
+        "ablations": [dict(row) for row in study.ablations],
+        "explicit": explicit,
+        "necks": [{k: v for k, v in n.items() if k != "a_over_rmin"} for n in study.necks],
+        "seconds": study.seconds,
+    })
+
+
+def headline(study: Study) -> str:
+    """The printed table: porosity, experiment, kappa without and with gb, error, role."""
+    lines = [f"{'sample':>6} {'porosity':>9} {'experiment':>11} {'no gb':>11} {'with gb':>11} "
+             f"{'error':>8}  role",
+             f"{'':>6} {'[-]':>9} {'[S/m]':>11} {'[S/m]':>11} {'[S/m]':>11} {'[-]':>8}"]
+    for s in study.samples:
+        lines.append(f"{s.sample:>6} {s.porosity:>9.4f} {s.kappa_experiment:>11.4g} "
+                     f"{s.kappa_no_gb:>11.4g} {s.kappa_gb:>11.4g} {s.rel_error:>+8.2%}  {s.role}")
+    cal = study.calibration
+    lines.append(f"calibrated on sample 2: eps/delta_gb = {cal.eps_over_delta:.4g} 1/m "
+                 f"(eps = {cal.eps:.3f} at delta_gb = {cal.delta_gb * 1e6:.2f} um; the paper: "
+                 f"{PAPER_EPS} at {PAPER_THICKNESS * 1e6:.2f} um = {cal.paper_ratio:.4g} 1/m)")
+    return "\n".join(lines)
+
+
+def _why(study: Study) -> list[str]:
+    """The evidence behind validation errors above EXPLAIN_ABOVE."""
+    bad = [s for s in study.samples if s.role == "validation" and abs(s.rel_error) > EXPLAIN_ABOVE]
+    if not bad:
+        return []
+    out = [f"Validation errors above {EXPLAIN_ABOVE:.0%}: " + ", ".join(
+        f"sample {s.sample} ({s.rel_error:+.1%})" for s in bad) + ". The evidence:", ""]
+    no_gb = [s.rel_error_no_gb for s in study.samples]
+    out.append("- Without grain boundary the model is off by " + ", ".join(
+        f"{e:+.1%}" for e in no_gb) + " (samples 1-4). A single ratio eps/delta_gb can match "
+        "one sample; how kappa then varies with porosity is fixed by the samples' necks.")
+    ratio = [s.kappa_no_gb / s.kappa_experiment for s in study.samples]
+    out.append("- kappa_no_gb / kappa_experiment = " + ", ".join(f"{r:.3f}" for r in ratio)
+               + ": the model's porosity dependence differs from the experiment's.")
+    necks = study.necks
+    out.append("- Neck statistics of the samples (a / r_min, mean / median; capped fraction; "
+               "coordination): " + "; ".join(
+                   f"{n['mean']:.3f} / {n['median']:.3f}, {n['capped_fraction']:.1%}, "
+                   f"{n['coordination']:.2f}" for n in necks) + ".")
+    if study.least_squares_all:
+        fit = study.least_squares_all
+        out.append(f"- Fitting the one ratio to all four samples (least squares in log kappa) "
+                   f"gives {fit['eps_over_delta']:.4g} 1/m with a largest error of "
+                   f"{fit['max_rel_error']:.1%}: no single ratio fits all four.")
+    rows = [r for r in study.ablations if r.get("max_validation_error") is not None]
+    if rows:
+        best = min(rows, key=lambda r: r["max_validation_error"])
+        out.append(f"- Of the ablations, '{best['name']}' gives the smallest largest validation "
+                   f"error, {best['max_validation_error']:.1%}.")
+    return out
+
+
+def markdown(study: Study, data: dict[str, Any]) -> str:
+    """The Markdown summary."""
+    out = ["# refdem paper: calibration and validation (Nisar et al. 2024)", "",
+           "| sample | porosity | experiment [S/m] | kappa no gb [S/m] | kappa with gb [S/m] | "
+           "error | error no gb | HS upper bound [S/m] | role |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for s in data["samples"]:
+        out.append(f"| {s['sample']} | {s['porosity']:.4f} | {s['kappa_experiment']:.4g} | "
+                   f"{s['kappa_no_gb']:.4g} | {s['kappa_gb']:.4g} | {s['rel_error']:+.2%} | "
+                   f"{s['rel_error_no_gb']:+.2%} | {s['hashin_shtrikman_upper']:.4g} | "
+                   f"{s['role']} |")
+    cal = data["calibration"]
+    out += ["", "## Calibration (sample 2)", "",
+            f"K_c = eps kappa pi a^2 / delta_gb depends on eps / delta_gb only. The fit: "
+            f"eps / delta_gb = {cal['eps_over_delta']:.5g} 1/m (eps = {cal['eps']:.4f} at "
+            f"delta_gb = {cal['delta_gb'] * 1e6:.2f} um). The paper's pair (eps = {PAPER_EPS}, "
+            f"delta_gb = {PAPER_THICKNESS * 1e6:.2f} um) is {cal['paper_eps_over_delta']:.5g} 1/m, "
+            f"{cal['eps_over_delta'] / cal['paper_eps_over_delta'] - 1:+.1%} from the fitted line; "
+            f"with it sample 2 gives {cal['kappa_at_paper_pair']:.4g} S/m. The paper does not "
+            f"publish the measurement scatter; each 1 % of error in the measured kappa moves "
+            f"the fitted ratio by {100 * cal['ratio_change_per_percent_of_kappa']:.2f} % "
+            f"(d ln ratio / d ln kappa = {cal['dlnratio_dlnkappa']:.3f}).", ""]
+    m = data["map"]
+    out += [f"Calibration map: {len(m['thicknesses'])} x {len(m['factors'])} points from a "
+            f"Chebyshev interpolant of kappa(eps/delta_gb) with {m['curve_nodes']} nodes "
+            f"({m['curve_solves']} solves, largest check error {m['curve_check_error']:.1e}) "
+            f"in {m['seconds']:.2f} s.", ""]
+    if data["least_squares_all_samples"]:
+        fit = data["least_squares_all_samples"]
+        out += [f"Least squares over all four samples: eps / delta_gb = "
+                f"{fit['eps_over_delta']:.5g} 1/m, rms log error {fit['rms_log_error']:.3f}, "
+                f"largest error {fit['max_rel_error']:.1%}.", ""]
+    why = _why(study)
+    if why:
+        out += ["## Why the validation is off", ""] + why + [""]
+    if data["ablations"]:
+        out += ["## Ablations", "",
+                "Each variant recalibrated on sample 2; kappa in S/m.", "",
+                "| variant | kappa no gb (1-4) | eps/delta_gb [1/m] | errors with gb (1-4) | "
+                "largest validation error |", "|---|---|---|---|---|"]
+        for row in data["ablations"]:
+            no_gb = ", ".join(f"{k:.4g}" for k in row["kappa_no_gb"])
+            if row["eps_over_delta"] is None:
+                out.append(f"| {row['name']} | {no_gb} | - | - | {row['note']} |")
+                continue
+            errors = ", ".join(f"{e:+.1%}" for e in row["rel_error"])
+            out.append(f"| {row['name']} | {no_gb} | {row['eps_over_delta']:.4g} | {errors} | "
+                       f"{row['max_validation_error']:.1%} |")
+        out.append("")
+    if data["explicit"]:
+        ex = data["explicit"]
+        out += ["## The paper's explicit scheme on sample 2 (no grain boundary)", "",
+                f"Reference kappa_eff {ex['reference_kappa']:.6g} S/m (CG, rtol 1e-10). "
+                f"beta = {ex['beta']:g}.", "",
+                "| run | outcome | iterations | dt [s] | error of kappa at stop | "
+                f"iterations until the error stays <= {ex['target']:g} | time [s] |",
+                "|---|---|---|---|---|---|---|"]
+        for name, run in ex["runs"].items():
+            err = "-" if run["error_at_stop"] is None else f"{run['error_at_stop']:.2e}"
+            dt = "-" if run["dt"] is None else f"{run['dt']:.3g}"
+            reach = "not reached" if run["iterations_to_target"] is None else \
+                str(run["iterations_to_target"])
+            out.append(f"| {name} | {run['outcome'][:90]} | {run['iterations']} | {dt} | {err} | "
+                       f"{reach} | {run['seconds']:.2f} |")
+        out.append("")
+    out += ["## Time", "", "| stage | seconds |", "|---|---|"]
+    out += [f"| {k} | {v:.2f} |" for k, v in data["seconds"].items()]
+    out += ["", "Figures: " + ", ".join(f"[{f}]({f})" for f in FIGURES), ""]
+    return "\n".join(out)
+
+
+def write(study: Study, directory: str | os.PathLike, *, overwrite: bool = False) -> pathlib.Path:
+    """Write the study's folder; refuse to replace existing files unless ``overwrite``."""
+    from .errors import InputError
+
+    out = pathlib.Path(directory)
+    names = ("summary.json", "summary.md") + FIGURES
+    if not overwrite:
+        existing = [n for n in names if (out / n).exists()]
+        if existing:
+            raise InputError(f"{out} already holds {', '.join(existing)}; choose another folder "
+                             "or pass overwrite=True (--overwrite)")
+    out.mkdir(parents=True, exist_ok=True)
+    data = summary(study)
+    _figures(study, out)
+    (out / "summary.json").write_text(json.dumps(data, indent=1) + "\n")
+    (out / "summary.md").write_text(markdown(study, data))
+    return out
+
+
+# ----------------------------------------------------------------------------- figures
+
+
+def _figures(study: Study, out: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    porosity = np.array([s.porosity for s in study.samples])
+    experiment = np.array([row.kappa for row in TABLE1])
+    table_p = np.array([row.porosity for row in TABLE1])
+    p_line = np.linspace(0.0, 0.3, 100)
+
+    # Fig. 6: neck-size histograms
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for s, n in zip(study.samples, study.necks, strict=True):
+        ax.hist(n["a_over_rmin"], bins=n["bins"], density=True, histtype="step", lw=1.5,
+                label=f"porosity {s.porosity:.3f}")
+    ax.set_xlabel("a / r_min")
+    ax.set_ylabel("probability density")
+    ax.set_title("Neck size distribution (cf. Fig. 6)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / FIGURES[0], dpi=120)
+    plt.close(fig)
+
+    # Fig. 7: the explicit scheme
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    if study.explicit:
+        runs = study.explicit["runs"]
+        paper = runs["paper rule, Gershgorin dt"]
+        long = runs["currents rule 1e-6, Gershgorin dt"]
+        ax = axes[0, 0]
+        for name, run, style in (("paper rule", paper, "-"), ("currents rule", long, ":")):
+            g = run["history"].get("g_max", np.empty(0))
+            ax.semilogy(np.arange(1, g.size + 1), g, style, label=name)
+        ax.axhline(study.explicit["beta"], color="k", lw=0.8, label="beta = 2e-4")
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("g_max (Eq. 15)")
+        ax.set_title("(a) convergence indicator")
+        ax.legend()
+        ax = axes[0, 1]
+        rec = long["history"].get("recorded", np.empty((0, 0)))
+        z = study.scenes[1].packing.centers[list(study.explicit["record_nodes"]), 2] \
+            if study.scenes else np.zeros(rec.shape[1] if rec.ndim == 2 else 0)
+        for k in range(rec.shape[1] if rec.ndim == 2 else 0):
+            ax.plot(np.arange(1, rec.shape[0] + 1), rec[:, k], label=f"z = {z[k] * 1e6:.0f} um")
+        ax.axvline(paper["iterations"], color="k", ls="--", lw=0.8, label="paper rule stops")
+        ax.set_xscale("log")
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("V [V]")
+        ax.set_title("(b) potentials at several heights")
+        ax.legend(fontsize=8)
+        ax = axes[1, 0]
+        err = long["error_history"]
+        ax.semilogy(np.arange(1, err.size + 1), np.maximum(err, 1e-17), label="|kappa_k / kappa - 1|")
+        top = long["history"].get("current_top", np.empty(0))
+        bottom = long["history"].get("current_bottom", np.empty(0))
+        if top.size:
+            mismatch = np.abs(top + bottom) / np.maximum(np.abs(top), 1e-300)
+            ax.semilogy(np.arange(1, mismatch.size + 1), np.maximum(mismatch, 1e-17),
+                        label="|I_top + I_bottom| / |I_top|")
+        ax.axvline(paper["iterations"], color="k", ls="--", lw=0.8, label="paper rule stops")
+        ax.axhline(study.explicit["target"], color="C3", lw=0.8, label="1e-6")
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("relative error")
+        ax.set_title("(c) true error and current mismatch")
+        ax.legend(fontsize=8)
+        ax = axes[1, 1]
+        if study.scenes:
+            scene = study.scenes[1]
+            c = scene.packing.centers
+            slab = np.abs(c[:, 1] - np.median(c[:, 1])) < np.mean(scene.packing.radii)
+            v = study.explicit["potentials"]
+            keep = slab & np.isfinite(v)
+            sc = ax.scatter(c[keep, 0] * 1e6, c[keep, 2] * 1e6, c=v[keep], s=4, cmap="viridis")
+            fig.colorbar(sc, ax=ax, label="V [V]")
+            ax.set_aspect("equal")
+            ax.set_xlabel("x [um]")
+            ax.set_ylabel("z [um]")
+            ax.set_title("(d) potential, central slab |y - y_mid| < r_mean")
+    fig.tight_layout()
+    fig.savefig(out / FIGURES[1], dpi=110)
+    plt.close(fig)
+
+    # Fig. 8: no grain boundary
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    ax.plot(p_line, hashin_shtrikman_upper(p_line), "k:", label="Hashin-Shtrikman upper bound")
+    ax.plot(table_p, experiment, "s", color="C3", label="experiment (Table 1)")
+    ax.plot(porosity, [s.kappa_no_gb for s in study.samples], "o-", color="C0",
+            label="refdem, no grain boundary")
+    ax.set_xlabel("porosity")
+    ax.set_ylabel("kappa_eff [S/m]")
+    ax.set_title("Effective conductivity without grain boundary (cf. Fig. 8)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / FIGURES[2], dpi=120)
+    plt.close(fig)
+
+    # Fig. 9: calibration map
+    fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    d_um = study.map_thicknesses * 1e6
+    cs = ax.contourf(d_um, study.map_factors, study.map_values, levels=20, cmap="viridis")
+    fig.colorbar(cs, ax=ax, label="kappa_eff of sample 2 [S/m]")
+    ax.contour(d_um, study.map_factors, study.map_values, levels=[TABLE1[1].kappa], colors="w",
+               linewidths=2)
+    lam = study.calibration.eps_over_delta
+    ax.plot(d_um, lam * study.map_thicknesses, "r--",
+            label=f"fit: eps = {lam:.4g} 1/m x delta_gb")
+    ax.plot([PAPER_THICKNESS * 1e6], [PAPER_EPS], "r*", ms=14, label="paper's pair (0.23 um, 0.16)")
+    ax.set_ylim(*MAP_FACTORS)
+    ax.set_xlabel("delta_gb [um]")
+    ax.set_ylabel("eps [-]")
+    ax.set_title("Calibration map, sample 2 (white: experiment)")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / FIGURES[3], dpi=120)
+    plt.close(fig)
+
+    # Fig. 10: validation
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    ax.plot(p_line, hashin_shtrikman_upper(p_line), "k:", label="Hashin-Shtrikman upper bound")
+    ax.plot(table_p, experiment, "s", color="C3", label="experiment (Table 1)")
+    ax.plot(porosity, [s.kappa_no_gb for s in study.samples], "o--", color="C0", alpha=0.5,
+            label="refdem, no grain boundary")
+    ax.plot(porosity, [s.kappa_gb for s in study.samples], "o-", color="C2",
+            label="refdem, calibrated grain boundary")
+    for s in study.samples:
+        ax.annotate(f"{s.rel_error:+.1%}", (s.porosity, s.kappa_gb), textcoords="offset points",
+                    xytext=(5, -12), fontsize=8)
+    ax.set_xlabel("porosity")
+    ax.set_ylabel("kappa_eff [S/m]")
+    ax.set_title("Validation (cf. Fig. 10)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / FIGURES[4], dpi=120)
+    plt.close(fig)

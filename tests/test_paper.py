@@ -1,0 +1,192 @@
+"""The paper's study: calibration, the ratio curve, the map, the report, against closed forms.
+
+A simple-cubic lattice has the exact answer kappa_eff = K_branch / s with
+1/K_branch = 2 / (1.08 pi kappa a) + delta / (eps kappa pi a^2), so the
+calibrated ratio eps / delta has a closed form too.
+"""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import refdem
+from refdem import gallery, paper, paper_report
+from refdem.errors import InputError
+
+KAPPA = paper.BULK_CONDUCTIVITY
+S = 10e-6
+
+
+@pytest.fixture(scope="module")
+def lattice_scene():
+    lattice = gallery.simple_cubic((3, 3, 5), spacing=S, radius=0.56 * S)
+    return refdem.prepare(lattice.packing, correction=False)
+
+
+def lattice_kappa(a: float, ratio: float | None) -> float:
+    """kappa_eff of the simple-cubic lattice, by hand (Eqs. 18, 19, 26, 28)."""
+    resistance = 2.0 / (1.08 * math.pi * KAPPA * a)
+    if ratio is not None:
+        resistance += 1.0 / (ratio * KAPPA * math.pi * a**2)
+    return 1.0 / resistance / S
+
+
+def test_hashin_shtrikman_upper_bound_closed_form():
+    assert_allclose(paper.hashin_shtrikman_upper([0.0, 0.5, 1.0], 1.0), [1.0, 0.4, 0.0], atol=1e-15)
+    # below the parallel bound 1 - p everywhere inside
+    p = np.linspace(0.01, 0.99, 50)
+    assert np.all(paper.hashin_shtrikman_upper(p, 1.0) < 1 - p)
+
+
+def test_only_eps_over_delta_enters(lattice_scene):
+    eps, delta = 0.16, 0.23e-6
+    by_pair = lattice_scene.effective_conductivity(conductivity=KAPPA, grain_boundary=(delta, eps),
+                                                   solver="direct")
+    by_ratio = paper.kappa_at_ratio(lattice_scene, eps / delta)
+    doubled = lattice_scene.effective_conductivity(conductivity=KAPPA,
+                                                   grain_boundary=(2 * delta, 2 * eps),
+                                                   solver="direct")
+    assert_allclose(by_ratio.value, by_pair.value, rtol=1e-9)
+    assert_allclose(doubled.value, by_pair.value, rtol=1e-12)
+    a = lattice_scene.neck_radii[0]
+    assert_allclose(by_pair.value, lattice_kappa(a, eps / delta), rtol=1e-11)
+
+
+def test_calibration_matches_the_closed_form_root(lattice_scene):
+    a = lattice_scene.neck_radii[0]
+    target = 0.7 * lattice_kappa(a, None)
+    # 1/K = 2/(1.08 pi kappa a) + 1/(lam kappa pi a^2)  =>  lam by hand
+    k_target = target * S
+    lam = 1.0 / ((1.0 / k_target - 2.0 / (1.08 * math.pi * KAPPA * a)) * KAPPA * math.pi * a**2)
+    cal = paper.calibrate(lattice_scene, target)
+    assert_allclose(cal.eps_over_delta, lam, rtol=1e-8)
+    assert_allclose(cal.kappa, target, rtol=1e-10)
+    assert_allclose(cal.eps, lam * paper.PAPER_THICKNESS, rtol=1e-14)
+    # d ln lam / d ln kappa from the closed form: kappa = 1/(c1 + c2/lam) => dln k/dln lam = (c2/lam) k
+    c1 = 2.0 / (1.08 * math.pi * KAPPA * a) * S
+    c2 = 1.0 / (KAPPA * math.pi * a**2) * S
+    assert_allclose(1.0 / cal.sensitivity, (c2 / lam) / (c1 + c2 / lam), rtol=1e-6)
+    assert_allclose(cal.kappa_at_paper_pair, lattice_kappa(a, paper.PAPER_EPS / paper.PAPER_THICKNESS),
+                    rtol=1e-9)
+
+
+def test_calibration_out_of_reach_is_a_typed_error(lattice_scene):
+    a = lattice_scene.neck_radii[0]
+    with pytest.raises(InputError, match="not below"):
+        paper.calibrate(lattice_scene, 1.01 * lattice_kappa(a, None))
+    with pytest.raises(InputError, match="outside"):
+        paper.calibrate(lattice_scene, 1e-6 * lattice_kappa(a, None), low=1e4, high=1e5)
+
+
+def test_ratio_curve_and_map_against_the_closed_form(lattice_scene):
+    a = lattice_scene.neck_radii[0]
+    low, high = 0.1 / 0.3e-6, 0.5 / 0.1e-6
+    curve = paper.ratio_curve(lattice_scene, low, high, tolerance=1e-8)
+    assert curve.check_error <= 1e-8
+    lam = np.geomspace(low, high, 97)
+    exact = np.array([lattice_kappa(a, x) for x in lam])
+    # the interpolant's own check points are a sample; the closed form checks everywhere
+    assert np.max(np.abs(curve(lam) / exact - 1)) < 1e-7
+    thicknesses = np.linspace(0.1e-6, 0.3e-6, 5)
+    factors = np.linspace(0.1, 0.5, 5)
+    grid = paper.calibration_map(curve, thicknesses, factors)
+    assert grid.shape == (5, 5)
+    by_hand = np.array([[lattice_kappa(a, f / d) for d in thicknesses] for f in factors])
+    assert_allclose(grid, by_hand, rtol=1e-7)
+    # iso-lines through the origin: (0.1 um, 0.1) and (0.3 um, 0.3) lie on one line
+    assert_allclose(grid[0, 0], paper.calibration_map(curve, [0.3e-6], [0.3])[0, 0], rtol=1e-12)
+    with pytest.raises(InputError, match="outside"):
+        curve(2 * high)
+
+
+def test_ratio_curve_bad_range_is_a_typed_error(lattice_scene):
+    with pytest.raises(InputError):
+        paper.ratio_curve(lattice_scene, 10.0, 1.0)
+
+
+def stand_in_snapshots(n=700):
+    """Four small random packings with growing necks, tagged with Table 1 porosities."""
+    out = []
+    for overlap, row in zip((0.06, 0.1, 0.15, 0.2), paper.TABLE1, strict=True):
+        p = gallery.random_packing(n, seed=5, shape="cylinder", overlap=overlap)
+        out.append(dataclasses.replace(p, metadata=dict(p.metadata, porosity=row.porosity)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def small_study():
+    return paper.run_study(stand_in_snapshots())
+
+
+def test_study_calibrates_sample_two_and_reports_errors_as_defined(small_study):
+    samples = small_study.samples
+    assert [s.role for s in samples] == ["validation", "calibration", "validation", "validation"]
+    assert_allclose(samples[1].kappa_gb, paper.TABLE1[1].kappa, rtol=1e-8)
+    for s, row in zip(samples, paper.TABLE1, strict=True):
+        assert s.kappa_experiment == row.kappa
+        assert_allclose(s.rel_error, s.kappa_gb / row.kappa - 1, rtol=1e-12, atol=1e-15)
+        # a grain boundary only adds resistance (Rayleigh)
+        assert s.kappa_gb < s.kappa_no_gb
+        assert s.conservation < 1e-8
+    # validation values from an independent solve of the same snapshot
+    scene = refdem.prepare(stand_in_snapshots()[3])
+    direct = scene.effective_conductivity(
+        conductivity=KAPPA, solver="direct",
+        grain_boundary=(1e-6, small_study.calibration.eps_over_delta * 1e-6))
+    assert_allclose(samples[3].kappa_gb, direct.value, rtol=1e-9)
+
+
+def test_study_least_squares_fits_all_samples_no_worse_than_the_sample_two_fit(small_study):
+    fit = small_study.least_squares_all
+    baseline = small_study.ablations[0]
+    assert baseline["name"].startswith("baseline")
+    errors = np.log1p(np.array(baseline["rel_error"]))
+    assert fit["rms_log_error"] <= np.sqrt(np.mean(errors**2)) + 1e-9
+
+
+def test_study_explicit_rows_are_consistent(small_study):
+    runs = small_study.explicit["runs"]
+    paper_run = runs["paper rule, Gershgorin dt"]
+    assert paper_run["outcome"] == "stopped"
+    g = paper_run["history"]["g_max"]
+    assert g[-1] <= small_study.explicit["beta"] < g[-2]
+    # error at stop from the returned value against an independent direct solve
+    scene = small_study.scenes[1]
+    direct = scene.effective_conductivity(conductivity=KAPPA, solver="direct")
+    assert_allclose(paper_run["error_at_stop"], abs(paper_run["kappa"] / direct.value - 1),
+                    rtol=1e-6, atol=1e-12)
+    long = runs["currents rule 1e-6, Gershgorin dt"]
+    k = long["iterations_to_target"]
+    assert k is not None and np.all(long["error_history"][k:] <= 1e-6)
+    assert long["error_history"][k - 1] > 1e-6
+    assert runs["paper rule, paper dt (Eq. 43 per contact)"]["outcome"].startswith("failed")
+
+
+def test_report_folder_and_its_json(small_study, tmp_path):
+    out = paper_report.write(small_study, tmp_path / "study")
+    for name in ("summary.json", "summary.md") + paper_report.FIGURES:
+        assert (out / name).stat().st_size > 0
+    data = json.loads((out / "summary.json").read_text())
+    assert [s["role"] for s in data["samples"]] == ["validation", "calibration", "validation",
+                                                    "validation"]
+    for key in ("porosity", "kappa_experiment", "kappa_no_gb", "kappa_gb", "rel_error", "role"):
+        assert all(key in s for s in data["samples"])
+    cal = data["calibration"]
+    assert_allclose(cal["eps"] / cal["delta_gb"], cal["eps_over_delta"], rtol=1e-12)
+    with pytest.raises(InputError, match="already holds"):
+        paper_report.write(small_study, out)
+    text = paper_report.headline(small_study)
+    assert "calibration" in text and "validation" in text
+
+
+def test_study_needs_four_tagged_snapshots():
+    snaps = stand_in_snapshots(300)
+    with pytest.raises(InputError, match="4 snapshots"):
+        paper.run_study(snaps[:3])
+    untagged = [dataclasses.replace(snaps[0], metadata={})] + snaps[1:]
+    with pytest.raises(InputError, match="porosity"):
+        paper.run_study(untagged)
