@@ -1,0 +1,191 @@
+"""VTU/VTK files through meshio: :func:`read_vtk` (any meshio format) and :func:`write_vtu`."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import FileFormatError, InputError, ShapeError
+from ..packing import Domain, Packing
+from ._common import (
+    PathLike,
+    _atomic_write,
+    _check_readable,
+    _packing,
+    _pair_array,
+    _require_packing,
+    length_unit_factor,
+)
+
+__all__ = ["read_vtk", "write_vtu"]
+
+
+def _meshio_read(where: str) -> Any:
+    """Read with meshio's per-format reader (``meshio.read`` prints and exits on failure)."""
+    import meshio
+
+    suffix = Path(where).suffix.lower()
+    formats = meshio.extension_to_filetypes.get(suffix, [])
+    readers = [getattr(meshio, fmt.split("-")[0], None) for fmt in formats]
+    readers = [module.read for module in readers if hasattr(module, "read")]
+    if not readers:
+        raise FileFormatError(f"{where}: meshio has no reader for the extension {suffix!r}")
+    problems = []
+    for read in readers:
+        try:
+            return read(where)
+        except Warning:
+            raise
+        except Exception as exc:  # meshio and its parsers raise many kinds
+            problems.append(f"{type(exc).__name__}: {exc}".rstrip(": "))
+    raise FileFormatError(f"meshio cannot read {where}: {'; '.join(problems)}")
+
+
+def read_vtk(path: PathLike, *, radius_name: str | None = None,
+             length_unit: float | str = 1.0, domain: Domain | None = None) -> Packing:
+    """Read sphere centres and radii from a VTU/VTK (any meshio format) file.
+
+    The points are the centres; the radius is a point-data array: the one
+    named ``radius_name``, else the first of ``radius``, ``radii``, ``r``
+    (case-insensitive), else ``diameter`` (halved).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file; it is only read.
+    radius_name : str, optional
+        Exact name of the point-data array holding the radii [-].
+    length_unit : float or str
+        Length of one file unit [m].
+    domain : Cylinder or Box, optional
+        The container, already in metres [m].
+
+    Returns
+    -------
+    Packing
+        Centres and radii [m]; ``metadata`` has ``source``, ``format``
+        (``"vtk"``), ``radius_array``, ``point_data`` (array names) and
+        ``length_unit`` [m].
+
+    Raises
+    ------
+    FileFormatError
+        Unreadable file, points not 3-D, no radius array (listing the
+        point-data arrays found), a radius array of the wrong shape.
+    NonFiniteError, RadiusError, EmptyPackingError
+        From :class:`Packing`.
+    """
+    unit = length_unit_factor(length_unit)
+    where = os.fspath(path)
+    _check_readable(path)
+    mesh = _meshio_read(where)
+    points = np.asarray(mesh.points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise FileFormatError(f"{where}: points must be 3-D, got shape {points.shape}")
+    available = list(mesh.point_data)
+    factor = 1.0
+    if radius_name is not None:
+        name = radius_name if radius_name in available else None
+    else:
+        lowered = {key.lower(): key for key in reversed(available)}
+        name = next((lowered[key] for key in ("radius", "radii", "r") if key in lowered), None)
+        if name is None and "diameter" in lowered:
+            name, factor = lowered["diameter"], 0.5
+    if name is None:
+        wanted = repr(radius_name) if radius_name is not None else "radius, radii, r or diameter"
+        cells = sorted({key for key in mesh.cell_data})
+        raise FileFormatError(f"{where}: no point-data array {wanted}; point-data arrays "
+                              f"found: {available}" + (f"; cell-data arrays: {cells}" if cells
+                                                       else ""))
+    radii = np.asarray(mesh.point_data[name], dtype=float)
+    if radii.shape not in ((points.shape[0],), (points.shape[0], 1)):
+        raise FileFormatError(f"{where}: point-data array {name!r} must have one value per "
+                              f"point ({points.shape[0]}), got shape {radii.shape}")
+    metadata = {"source": where, "format": "vtk", "radius_array": name,
+                "point_data": tuple(available), "length_unit": unit}
+    return _packing(where, points * unit, radii.reshape(-1) * (factor * unit), domain, metadata)
+
+
+def _data_array(kind: str, name: Any, value: Any, length: int) -> np.ndarray:
+    """Validate one named (length,) or (length, 3) array for VTU output."""
+    if not isinstance(name, str) or not name:
+        raise InputError(f"{kind} names must be non-empty strings, got {name!r}")
+    array = np.asarray(value)
+    if array.dtype == bool:
+        array = array.astype(np.uint8)
+    if array.dtype.kind not in "iuf":
+        raise InputError(f"{kind} {name!r} must be numeric, got dtype {array.dtype}")
+    if array.shape not in ((length,), (length, 3)):
+        raise ShapeError(f"{kind} {name!r} must have shape ({length},) or ({length}, 3), got "
+                         f"{array.shape}")
+    return array
+
+
+def write_vtu(path: PathLike, packing: Packing, *,
+              point_data: Mapping[str, Any] | None = None, contacts: Any = None,
+              contact_data: Mapping[str, Any] | None = None, overwrite: bool = False) -> None:
+    """Write particles (and contacts) as a VTU file for ParaView.
+
+    Every particle is a ``vertex`` cell at its centre with point data
+    ``radius`` (use ParaView's Glyph filter, scale by ``radius``, to draw
+    spheres) plus each ``point_data`` array.  Each contact is a ``line``
+    cell joining two centres; its ``contact_data`` arrays are cell data, and
+    the vertex cells carry NaN for them (meshio needs every cell array on
+    every cell block).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file (VTU XML, zlib-compressed binary).
+    packing : Packing
+        The spheres [m].
+    point_data : mapping of str to array_like, optional
+        Per-particle arrays of shape (n,) or (n, 3); NaN is allowed (e.g.
+        for particles removed from the network) [any unit].
+    contacts : (m, 2) array_like of int, optional
+        Particle index pairs to draw as lines [-].
+    contact_data : mapping of str to array_like, optional
+        Per-contact arrays of shape (m,) or (m, 3); needs ``contacts``
+        [any unit].
+    overwrite : bool
+        Replace an existing file; without it an existing file is an error.
+
+    Raises
+    ------
+    ShapeError
+        An array of the wrong length or shape (named in the message).
+    InputError
+        The reserved name ``radius`` in ``point_data``, non-numeric arrays,
+        contact indices out of range, ``contact_data`` without ``contacts``.
+    FileExistsError
+        ``path`` exists and ``overwrite`` is false (the file is untouched).
+    """
+    import meshio
+
+    _require_packing(packing)
+    n = len(packing)
+    points: dict[str, np.ndarray] = {"radius": np.asarray(packing.radii)}
+    for name, value in (point_data or {}).items():
+        if name == "radius":
+            raise InputError("point_data must not redefine 'radius' (it is always written)")
+        points[name] = _data_array("point_data", name, value, n)
+    cells = [meshio.CellBlock("vertex", np.arange(n, dtype=np.int64).reshape(n, 1))]
+    cell_data: dict[str, list[np.ndarray]] = {}
+    if contacts is None:
+        if contact_data:
+            raise InputError("contact_data needs contacts")
+    else:
+        pairs = _pair_array("contacts", contacts, n)
+        arrays = {name: _data_array("contact_data", name, value, pairs.shape[0]).astype(float)
+                  for name, value in (contact_data or {}).items()}
+        if pairs.shape[0]:
+            cells.append(meshio.CellBlock("line", pairs))
+            cell_data = {name: [np.full((n, *a.shape[1:]), np.nan), a]
+                         for name, a in arrays.items()}
+    mesh = meshio.Mesh(np.asarray(packing.centers), cells, point_data=points,
+                       cell_data=cell_data)
+    _atomic_write(path, lambda target: meshio.vtu.write(target, mesh), overwrite=overwrite)
