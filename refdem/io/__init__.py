@@ -83,9 +83,10 @@ def read_packing(path: PathLike, *, format: str | None = None, **options: Any) -
         The file; it is only read.
     format : str, optional
         ``"csv"``, ``"lammps"`` (aliases ``"lammps_dump"``, ``"liggghts"``,
-        ``"dump"``), ``"yade"`` or ``"vtk"`` (alias ``"vtu"``).  Without it
-        the extension decides: ``.csv``; ``.dump``, ``.lammpstrj``,
-        ``.liggghts``; ``.txt``, ``.yade``; ``.vtu``, ``.vtk``.
+        ``"dump"``), ``"yade"``, ``"vtk"`` (alias ``"vtu"``) or ``"npz"``.
+        Without it the extension decides: ``.csv``; ``.dump``,
+        ``.lammpstrj``, ``.liggghts``; ``.txt``, ``.yade``; ``.vtu``,
+        ``.vtk``; ``.npz``.
     **options
         Passed to the reader (``length_unit``, ``domain``, ``timestep``, ...).
 

@@ -49,8 +49,9 @@ def read_csv(path: PathLike, *, length_unit: float | str = 1.0,
     path : str or os.PathLike
         The CSV file; it is only read.
     length_unit : float or str
-        Length of one file unit [m], or one of ``"m"``, ``"mm"``, ``"um"``,
-        ``"µm"``, ``"nm"`` (e.g. ``1e-6`` or ``"um"`` for micrometres) [m].
+        Length of one file unit [m], or a name of :data:`LENGTH_UNITS`
+        (``"m"``, ``"cm"``, ``"mm"``, ``"um"``, ``"nm"``, ...; e.g. ``1e-6``
+        or ``"um"`` for micrometres) [m].
     domain : Cylinder or Box, optional
         The container, already in metres (not scaled by ``length_unit``) [m].
 

@@ -35,6 +35,8 @@ def read_npz(path: PathLike, *, length_unit: float | str = 1.0) -> Packing:
     ------
     FileFormatError
         Missing, unreadable or not a refdem archive (missing arrays named).
+    InputError
+        ``length_unit`` other than 1 (m).
     """
     import json
 
