@@ -24,8 +24,14 @@ from . import necks as neck_module
 from .conductance import ParticleLaw, branch_conductances, particle_law
 from .contacts import Contacts, find_contacts
 from .electrodes import touching
-from .errors import InputError, NoContactsError, NonFiniteError
-from .explicit import ExplicitOptions, particle_capacitances, solve_explicit, time_step
+from .errors import ConvergenceError, InputError, NoContactsError, NonFiniteError
+from .explicit import (
+    ExplicitOptions,
+    particle_capacitances,
+    solve_explicit,
+    spectral_radius,
+    time_step,
+)
 from .network import (
     Reduction,
     branch_currents,
@@ -222,9 +228,17 @@ class Scene:
             record = number[nodes]
             if np.any(record < 0):
                 raise InputError("record_nodes must be free (non-electrode, conducting) particles")
-        report = solve_explicit(system, capacitances, dt=dt, stopping=options.stopping,
-                                beta=options.beta, rtol=rtol,
-                                max_iterations=options.max_iterations, record=record, x0=guess)
+        try:
+            report = solve_explicit(system, capacitances, dt=dt, stopping=options.stopping,
+                                    beta=options.beta, rtol=rtol,
+                                    max_iterations=options.max_iterations, record=record,
+                                    x0=guess)
+        except ConvergenceError as error:
+            history = getattr(error, "history", None)
+            if history is not None:
+                history["dt"] = np.array(dt)
+                history["stability_bound"] = np.array(2.0 / spectral_radius(system, capacitances))
+            raise
         history = dict(report.history, dt=np.array(dt))
         return dataclasses.replace(report, history=history)
 

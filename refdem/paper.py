@@ -163,10 +163,14 @@ def _barycentric(t_nodes: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.n
     return result
 
 
-def ratio_curve(scene: Scene, low: float, high: float, *, tolerance: float = 1e-7,
-                conductivity: float = BULK_CONDUCTIVITY, particle_law: str = "hemisphere",
-                start_nodes: int = 9, max_nodes: int = 65) -> RatioCurve:
+def ratio_curve(scene: Scene, low: float, high: float, *, tolerance: float = 1e-6,
+                rtol: float = 1e-8, conductivity: float = BULK_CONDUCTIVITY,
+                particle_law: str = "hemisphere", start_nodes: int = 9, max_nodes: int = 65,
+                x0: np.ndarray | None = None) -> RatioCurve:
     """Build the :class:`RatioCurve` of ``scene``, refining until the check error <= tolerance.
+
+    Each node is an exact solve to ``rtol`` (kept well below ``tolerance``),
+    warm-started from its neighbour (the first from ``x0`` if given).
 
     The nodes of a Chebyshev grid of ``m`` points are reused by the grid of
     ``2m - 1``; the check points are the midpoints (in the Chebyshev angle) of
@@ -179,24 +183,27 @@ def ratio_curve(scene: Scene, low: float, high: float, *, tolerance: float = 1e-
     start = time.perf_counter()
     a, b = math.log(low), math.log(high)
     cache: dict[float, float] = {}
-    previous: Effective | None = None
+    guess = x0
 
     def kappa(t: float) -> float:
-        nonlocal previous
+        nonlocal guess
         if t not in cache:
             lam = math.exp(0.5 * (a + b) + 0.5 * (b - a) * t)
-            previous = kappa_at_ratio(scene, lam, conductivity=conductivity,
-                                      particle_law=particle_law,
-                                      x0=None if previous is None else previous.potentials)
-            cache[t] = previous.value
+            result = kappa_at_ratio(scene, lam, conductivity=conductivity,
+                                    particle_law=particle_law, x0=guess, rtol=rtol)
+            guess = result.potentials
+            cache[t] = result.value
         return cache[t]
 
     m = start_nodes
     while True:
         t_nodes = _chebyshev_points(m)
-        values = np.array([kappa(float(t)) for t in t_nodes])
         # midpoints in angle: the nodes the next grid adds
         t_check = -np.cos(np.pi * (np.arange(m - 1) + 0.5) / (m - 1))
+        # solve in ascending order, so that each warm start comes from a neighbour
+        for t in sorted(set(map(float, t_nodes)) | set(map(float, t_check))):
+            kappa(t)
+        values = np.array([kappa(float(t)) for t in t_nodes])
         exact = np.array([kappa(float(t)) for t in t_check])
         error = float(np.max(np.abs(_barycentric(t_nodes, values, t_check) / exact - 1.0)))
         if error <= tolerance or 2 * m - 1 > max_nodes:
@@ -226,6 +233,7 @@ class Calibration:
     kappa_at_paper_pair: float  # model kappa of the calibration sample at the paper's pair
     solves: int
     seconds: float
+    potentials: np.ndarray = dataclasses.field(repr=False, default=None)  # at the fit [V]
 
     @property
     def per_percent(self) -> float:
@@ -286,7 +294,7 @@ def calibrate(scene: Scene, target: float, *, low: float = 1e4, high: float = 1e
     solves += 5
     return Calibration(lam, lam * PAPER_THICKNESS, PAPER_THICKNESS, target, at.value,
                        sensitivity, PAPER_EPS / PAPER_THICKNESS, paper, solves,
-                       time.perf_counter() - start)
+                       time.perf_counter() - start, at.potentials)
 
 
 def calibration_map(curve: RatioCurve, thicknesses: np.ndarray, factors: np.ndarray) -> np.ndarray:
@@ -464,8 +472,11 @@ def _explicit_study(scene: Scene, reference: Effective, *, beta: float = 2e-4,
             "history": {k: np.asarray(v) for k, v in history.items()},
             "kappa_history": kappa, "error_history": error_k,
         }
+    bounds = [float(run["history"]["stability_bound"]) for run in runs.values()
+              if "stability_bound" in run["history"]]
     return {"record_nodes": nodes, "runs": runs, "reference": reference.value, "target": target,
-            "beta": beta, "potentials": reference.potentials}
+            "beta": beta, "potentials": reference.potentials,
+            "stability_bound": bounds[0] if bounds else None}
 
 
 def run_study(snapshots: Sequence[Packing], *, explicit: bool = True, ablations: bool = True,
@@ -508,7 +519,7 @@ def run_study(snapshots: Sequence[Packing], *, explicit: bool = True, ablations:
     t0 = time.perf_counter()
     low = MAP_FACTORS[0] / MAP_THICKNESSES[1]
     high = MAP_FACTORS[1] / MAP_THICKNESSES[0]
-    curve = ratio_curve(scenes[i_cal], low, high)
+    curve = ratio_curve(scenes[i_cal], low, high, x0=calibration.potentials)
     thicknesses = np.linspace(*MAP_THICKNESSES, 21)
     factors = np.linspace(*MAP_FACTORS, 21)
     values = calibration_map(curve, thicknesses, factors)

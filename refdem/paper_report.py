@@ -58,6 +58,7 @@ def summary(study: Study) -> dict[str, Any]:
         explicit = {
             "sample": 2, "reference_kappa": study.explicit["reference"],
             "beta": study.explicit["beta"], "target": study.explicit["target"],
+            "stability_bound_dt": study.explicit["stability_bound"],
             "record_nodes": list(study.explicit["record_nodes"]),
             "runs": {name: {k: v for k, v in run.items()
                             if k not in ("history", "kappa_history", "error_history")}
@@ -147,6 +148,30 @@ def _why(study: Study) -> list[str]:
     return out
 
 
+def _plausibility(data: dict[str, Any]) -> list[str]:
+    """Where the model leaves the Hashin-Shtrikman upper bound or the bulk conductivity."""
+    bulk = 9.8e5
+    above_hs = [s for s in data["samples"] if s["kappa_no_gb"] > s["hashin_shtrikman_upper"]]
+    above_bulk = [s for s in data["samples"] if s["kappa_no_gb"] > bulk]
+    text = ("Plausibility: no isotropic porous body with insulating pores conducts better than "
+            "the Hashin-Shtrikman upper bound 2 (1 - p) / (2 + p) kappa. ")
+    if not above_hs:
+        return ["## Plausibility", "", text + "Every kappa without grain boundary lies below it.",
+                ""]
+    text += ("Without grain boundary the model exceeds it for sample(s) "
+             + ", ".join(f"{s['sample']} ({s['kappa_no_gb'] / s['hashin_shtrikman_upper']:.2f} x)"
+                         for s in above_hs) + ".")
+    if above_bulk:
+        text += (" It even exceeds the bulk conductivity 9.8e5 S/m for sample(s) "
+                 + ", ".join(str(s["sample"]) for s in above_bulk) + ".")
+    text += (" A likely reason: the particle law 1.08 pi kappa a (Eq. 19) is the conductance of "
+             "one half-particle with one neck (MODEL.md 3); the network gives a particle with Z "
+             "contacts Z such half-particles, which over-counts its conducting volume when the "
+             "necks are large (the grain-boundary-fraction correction limits the neck radii "
+             "only). In the calibration the grain-boundary resistance absorbs the excess.")
+    return ["## Plausibility", "", text, ""]
+
+
 def markdown(study: Study, data: dict[str, Any]) -> str:
     """The Markdown summary."""
     out = ["# refdem paper: calibration and validation (Nisar et al. 2024)", "",
@@ -179,6 +204,7 @@ def markdown(study: Study, data: dict[str, Any]) -> str:
         out += [f"Least squares over all four samples: eps / delta_gb = "
                 f"{fit['eps_over_delta']:.5g} 1/m, rms log error {fit['rms_log_error']:.3f}, "
                 f"largest error {fit['max_rel_error']:.1%}.", ""]
+    out += _plausibility(data)
     why = _why(study)
     if why:
         out += ["## Why the validation is off", ""] + why + [""]
@@ -200,13 +226,18 @@ def markdown(study: Study, data: dict[str, Any]) -> str:
         ex = data["explicit"]
         out += ["## The paper's explicit scheme on sample 2 (no grain boundary)", "",
                 f"Reference kappa_eff {ex['reference_kappa']:.6g} S/m (CG, rtol 1e-10). "
-                f"beta = {ex['beta']:g}.", "",
+                f"beta = {ex['beta']:g}. Capacitances C_i = m_i c (rho = 5910 kg/m^3, "
+                "c = 2e6 F/kg)."
+                + (f" The stability bound 2 / lambda_max(C^-1 K) is "
+                   f"{ex['stability_bound_dt']:.3g} s." if ex["stability_bound_dt"] else ""), "",
                 "| run | outcome | iterations | dt [s] | error of kappa at stop | "
                 f"iterations until the error stays <= {ex['target']:g} | time [s] |",
                 "|---|---|---|---|---|---|---|"]
         for name, run in ex["runs"].items():
             err = "-" if run["error_at_stop"] is None else f"{run['error_at_stop']:.2e}"
             dt = "-" if run["dt"] is None else f"{run['dt']:.3g}"
+            if run["dt"] is not None and ex["stability_bound_dt"]:
+                dt += f" ({run['dt'] / ex['stability_bound_dt']:.2f} x bound)"
             reach = "not reached" if run["iterations_to_target"] is None else \
                 str(run["iterations_to_target"])
             out.append(f"| {name} | {run['outcome'][:90]} | {run['iterations']} | {dt} | {err} | "
@@ -318,7 +349,7 @@ def _figures(study: Study, out: pathlib.Path) -> None:
             ax.set_aspect("equal")
             ax.set_xlabel("x [um]")
             ax.set_ylabel("z [um]")
-            ax.set_title("(d) potential, central slab |y - y_mid| < r_mean")
+            ax.set_title("(d) final potential, central slab")
     fig.tight_layout()
     fig.savefig(out / FIGURES[1], dpi=110)
     plt.close(fig)

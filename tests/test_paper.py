@@ -85,7 +85,7 @@ def test_calibration_out_of_reach_is_a_typed_error(lattice_scene):
 def test_ratio_curve_and_map_against_the_closed_form(lattice_scene):
     a = lattice_scene.neck_radii[0]
     low, high = 0.1 / 0.3e-6, 0.5 / 0.1e-6
-    curve = paper.ratio_curve(lattice_scene, low, high, tolerance=1e-8)
+    curve = paper.ratio_curve(lattice_scene, low, high, tolerance=1e-8, rtol=1e-12)
     assert curve.check_error <= 1e-8
     lam = np.geomspace(low, high, 97)
     exact = np.array([lattice_kappa(a, x) for x in lam])
@@ -190,3 +190,24 @@ def test_study_needs_four_tagged_snapshots():
     untagged = [dataclasses.replace(snaps[0], metadata={})] + snaps[1:]
     with pytest.raises(InputError, match="porosity"):
         paper.run_study(untagged)
+
+
+def test_docs_paper_summary_matches_the_code():
+    """docs/paper/ (scripts/make_paper_docs.py) must still be what the code computes."""
+    import pathlib
+
+    from refdem.samples.snapshots import paper_snapshots
+
+    docs = pathlib.Path(__file__).parents[1] / "docs" / "paper" / "summary.json"
+    data = json.loads(docs.read_text())
+    snapshots = paper_snapshots()
+    scenes = [refdem.prepare(p) for p in snapshots]
+    documented = data["samples"]
+    assert [s["porosity"] for s in documented] == [p.metadata["porosity"] for p in snapshots]
+    no_gb = [paper.kappa_at_ratio(s, None).value for s in scenes]
+    assert_allclose(no_gb, [s["kappa_no_gb"] for s in documented], rtol=1e-7,
+                    err_msg="docs/paper is stale: run python scripts/make_paper_docs.py")
+    cal = paper.calibrate(scenes[1], paper.TABLE1[1].kappa)
+    assert_allclose(cal.eps_over_delta, data["calibration"]["eps_over_delta"], rtol=1e-7)
+    with_gb = [paper.kappa_at_ratio(s, cal.eps_over_delta).value for s in scenes]
+    assert_allclose(with_gb, [s["kappa_gb"] for s in documented], rtol=1e-7)
