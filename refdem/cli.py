@@ -1,4 +1,4 @@
-"""Command-line interface: ``refdem conductivity`` and ``refdem export``.
+"""Command-line interface: ``refdem conductivity``, ``export``, ``generate`` and ``paper``.
 
 Errors in the input are reported on stderr as ``refdem: error: ...`` with
 exit status 2; nothing the user has is overwritten unless ``--overwrite``.
@@ -19,6 +19,7 @@ from .effective import DEFAULT_VOLTAGE, Effective, prepare
 from .electrodes import layers
 from .errors import RefdemError
 from .packing import Box, Cylinder, Packing
+from .samples.snapshots import add_generate_arguments, run_generate
 
 __all__ = ["main", "NIAL_CONDUCTIVITY"]
 
@@ -163,6 +164,36 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _free_folder(base: str) -> str:
+    """``base`` if it is absent or empty, else the first ``base-N`` that is."""
+    import pathlib
+
+    candidate, k = pathlib.Path(base), 1
+    while candidate.exists() and any(candidate.iterdir()):
+        candidate = pathlib.Path(f"{base}-{k}")
+        k += 1
+    return str(candidate)
+
+
+def _paper(args: argparse.Namespace) -> int:
+    from .paper import run_study
+    from .paper_report import headline, write
+    from .samples.snapshots import paper_snapshots
+
+    out = args.out if args.out is not None else _free_folder("refdem-paper")
+
+    def say(text: str) -> None:
+        print(f"refdem paper: {text}", file=sys.stderr, flush=True)
+
+    study = run_study(paper_snapshots(), explicit=not args.no_explicit,
+                      ablations=not args.no_ablations, progress=say)
+    folder = write(study, out, overwrite=args.overwrite)
+    print(headline(study))
+    print(f"wrote {folder}/summary.md, summary.json and figures "
+          f"({study.seconds['total']:.1f} s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``refdem`` command."""
     parser = argparse.ArgumentParser(
@@ -181,6 +212,22 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--spice", default=None, help="SPICE netlist for ngspice")
     export.add_argument("--overwrite", action="store_true", help="replace existing output files")
     export.set_defaults(run=_export)
+    generate = commands.add_parser("generate",
+                                   help="regenerate the paper's loose packing and hot-pressed snapshots")
+    add_generate_arguments(generate)
+    generate.set_defaults(run=run_generate)
+    paper = commands.add_parser(
+        "paper", help="the paper's study on the bundled snapshots: kappa_eff, calibration on "
+                      "sample 2, validation on 1, 3, 4, ablations, figures")
+    paper.add_argument("--out", default=None,
+                       help="output folder (default: refdem-paper, or refdem-paper-N if that "
+                            "holds files)")
+    paper.add_argument("--overwrite", action="store_true",
+                       help="replace the study's files in an existing --out folder")
+    paper.add_argument("--no-explicit", action="store_true",
+                       help="skip the explicit scheme's run (Fig. 7)")
+    paper.add_argument("--no-ablations", action="store_true", help="skip the ablation rows")
+    paper.set_defaults(run=_paper)
     return parser
 
 

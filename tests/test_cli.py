@@ -101,3 +101,33 @@ def test_cli_electrode_layer_and_grain_boundary(capsys):
                                         grain_boundary=(0.23e-6, 0.16))
     assert_allclose(facts["value"], api.value, rtol=1e-9)
     assert facts["n_top"] == top.size
+
+
+def test_cli_generate_small_recipe_refuses_to_overwrite_and_regenerates_bit_for_bit(tmp_path, capsys):
+    out = tmp_path / "snapshots"
+    command = ["generate", "--out", str(out), "--n", "200", "--density", "0.55", "--seed", "3",
+               "--porosities", "0.35", "0.25"]
+    assert main(command) == 0
+    captured = capsys.readouterr()
+    assert "hot_press [" in captured.err and "100.0%" in captured.err  # the progress bar
+    names = ["paper_loose.npz", "paper_snapshot_1.npz", "paper_snapshot_2.npz"]
+    assert sorted(p.name for p in out.iterdir()) == names
+    first = {name: refdem.io.read_npz(out / name) for name in names}
+    for name, target in zip(names[1:], (0.35, 0.25), strict=True):
+        snapshot = first[name]
+        volume = np.pi * snapshot.domain.radius**2 * (snapshot.domain.z_max - snapshot.domain.z_min)
+        assert abs(1 - np.sum(4 / 3 * np.pi * snapshot.radii**3) / volume - target) <= 0.002
+        assert snapshot.metadata["seed"] == 3 and snapshot.metadata["method"] == "hot_press"
+    digests = {name: hashlib.sha256((out / name).read_bytes()).hexdigest() for name in names}
+    assert main([*command, "--quiet"]) == 2  # existing files are kept without --force
+    assert "--force" in capsys.readouterr().err
+    assert {name: hashlib.sha256((out / name).read_bytes()).hexdigest() for name in names} == digests
+    assert main([*command, "--quiet", "--force"]) == 0
+    # --check compares with the shipped 17,109-particle snapshots: a small recipe differs
+    assert main([*command, "--quiet", "--force", "--check"]) == 1
+    assert "DIFFERENT" in capsys.readouterr().out
+    for name in names:
+        again = refdem.io.read_npz(out / name)
+        np.testing.assert_array_equal(again.centers, first[name].centers)
+        np.testing.assert_array_equal(again.radii, first[name].radii)
+        assert again.domain == first[name].domain

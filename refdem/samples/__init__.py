@@ -1,0 +1,44 @@
+"""Samples as in the paper: a real-size-distribution packing and its hot-press densification.
+
+Pipeline (Nisar et al. 2024, section 4.1; MODEL.md 6)::
+
+    SizeDistribution --loose_packing--> Packing (tap density 0.65)
+        --hot_press (sintering DEM) or compact_geometric (fast)--> [Packing at each porosity]
+        --describe--> snapshots with porosities by both definitions
+        --characterise--> neck-size histograms, coordination, anisotropy (Fig. 6)
+
+:func:`paper_snapshots` returns the four shipped snapshots of Table 1.
+"""
+
+from . import characterise, errors
+from .densify import TABLE1_POROSITIES, compact_geometric
+from .hotpress import HotPressParameters, hot_press
+from .loose import PAPER_DENSITY, domain_for, loose_packing, paper_cylinder
+from .progress import Progress, text_bar
+from .psd import NIAL_PSD, LogNormal, SizeDistribution, Tabulated, sample_to_volume
+from .snapshots import PAPER_RECIPE, describe, make_paper_snapshots, paper_loose, paper_snapshots
+
+__all__ = [
+    "HotPressParameters",
+    "LogNormal",
+    "NIAL_PSD",
+    "PAPER_DENSITY",
+    "PAPER_RECIPE",
+    "Progress",
+    "SizeDistribution",
+    "TABLE1_POROSITIES",
+    "Tabulated",
+    "characterise",
+    "compact_geometric",
+    "describe",
+    "domain_for",
+    "errors",
+    "hot_press",
+    "loose_packing",
+    "make_paper_snapshots",
+    "paper_cylinder",
+    "paper_loose",
+    "paper_snapshots",
+    "sample_to_volume",
+    "text_bar",
+]

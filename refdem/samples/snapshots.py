@@ -1,0 +1,311 @@
+"""The paper's four snapshots: recipe, regeneration, shipped files, and the ``refdem generate`` command.
+
+:data:`PAPER_RECIPE` fixes everything that makes the shipped snapshots: the
+size distribution, the container, the tap density, the seed, the
+densification mode and its parameters, and the target porosities (Table 1).
+:func:`make_paper_snapshots` runs it; ``scripts/make_paper_snapshots.py``
+(or ``refdem generate --out refdem/data``) writes the results into
+``refdem/data/`` with :func:`refdem.io.write_npz`, and regenerates them bit
+for bit on the same platform (numpy/scipy reductions only, one BLAS thread;
+another CPU or library build may change the last bits of the arithmetic).
+
+:func:`paper_snapshots` loads the shipped files: a list of :class:`Packing`
+in the order of Table 1, each with ``metadata["porosity"]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import os
+import sys
+import time
+from collections.abc import Sequence
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError, RefdemError
+from ..packing import Packing
+from .densify import TABLE1_POROSITIES, compact_geometric
+from .hotpress import HotPressParameters, hot_press
+from .loose import PAPER_DIAMETER, PAPER_HEIGHT, loose_packing, paper_cylinder
+from .progress import ProgressCallback, text_bar
+from .psd import LogNormal
+
+__all__ = [
+    "PAPER_RECIPE",
+    "SNAPSHOT_FILES",
+    "LOOSE_FILE",
+    "describe",
+    "recipe_psd",
+    "make_paper_snapshots",
+    "paper_snapshots",
+    "paper_loose",
+    "add_generate_arguments",
+    "recipe_from_arguments",
+    "run_generate",
+    "generate_main",
+    "save",
+]
+
+#: Everything that determines the shipped snapshots (SI units).
+PAPER_RECIPE: dict[str, Any] = {
+    "psd": {"kind": "lognormal", "median": 3.87e-6, "sigma": 0.5, "d_min": 1.5e-6, "d_max": 20e-6,
+            "basis": "number"},
+    "domain": {"kind": "cylinder", "diameter": PAPER_DIAMETER, "height": PAPER_HEIGHT},
+    "density": 0.65,
+    "seed": 2024,
+    "mode": "hot_press",
+    "parameters": HotPressParameters().to_dict(),
+    "porosities": list(TABLE1_POROSITIES),
+    "union_samples": 400_000,
+}
+
+#: File names of the shipped snapshots in ``refdem/data`` (Table 1 order) and of their start packing.
+SNAPSHOT_FILES = tuple(f"paper_snapshot_{k}.npz" for k in range(1, 5))
+LOOSE_FILE = "paper_loose.npz"
+
+
+def describe(packing: Packing, *, samples: int = 200_000, seed: int = 0) -> Packing:
+    """Return the packing with both porosities in its metadata.
+
+    Adds ``porosity_sum`` (``1 - sum(4/3 pi r^3) / V``, the mass-conserving
+    one that ``porosity`` holds), ``porosity_union`` and
+    ``porosity_union_error`` (Monte Carlo estimate of the union of the
+    spheres, :meth:`Packing.union_porosity`) and ``relative_density``.
+
+    Parameters
+    ----------
+    packing : Packing
+        In a domain.
+    samples : int
+        Monte Carlo points [-].
+    seed : int
+        Monte Carlo seed [-].
+    """
+    if packing.domain is None:
+        raise InputError("describe needs a packing with a domain (the porosity is relative to it)")
+    union, error = packing.union_porosity(samples=samples, seed=seed)
+    metadata = dict(packing.metadata)
+    metadata.pop("source", None)
+    metadata.pop("format", None)
+    metadata.update({"porosity": packing.porosity(), "porosity_sum": packing.porosity(),
+                     "porosity_union": union, "porosity_union_error": error,
+                     "relative_density": 1.0 - packing.porosity(),
+                     "union_samples": int(samples)})
+    return dataclasses.replace(packing, metadata=metadata)
+
+
+def recipe_psd(recipe: dict[str, Any] = PAPER_RECIPE) -> LogNormal:
+    """The size distribution of a recipe."""
+    spec = dict(recipe["psd"])
+    if spec.pop("kind") != "lognormal":
+        raise InputError("only log-normal recipes are supported")
+    return LogNormal(**spec)
+
+
+def make_paper_snapshots(recipe: dict[str, Any] | None = None, *,
+                         progress: ProgressCallback | None = None,
+                         timings: dict[str, float] | None = None) -> tuple[Packing, list[Packing]]:
+    """Run a recipe: the loose packing, then one snapshot per target porosity.
+
+    Parameters
+    ----------
+    recipe : dict, optional
+        Default :data:`PAPER_RECIPE` (17,000 particles: minutes).  Keys as
+        there; ``"n"`` (a particle count, the container sized to the
+        density) may replace ``"domain"``; ``"mode"`` is ``"hot_press"`` or
+        ``"geometric"``.
+    progress : callable, optional
+        Receives :class:`.progress.Progress` reports.
+    timings : dict, optional
+        Filled with the wall-clock seconds of ``loose``, ``densify`` and
+        ``describe``.
+
+    Returns
+    -------
+    loose, snapshots : Packing, list of Packing
+        Every packing's metadata holds the recipe and both porosities.
+    """
+    recipe = copy.deepcopy(PAPER_RECIPE if recipe is None else recipe)
+    from threadpoolctl import threadpool_limits
+
+    timings = {} if timings is None else timings
+    psd = recipe_psd(recipe)
+    with threadpool_limits(limits=1):
+        start = time.perf_counter()
+        if "n" in recipe:
+            loose = loose_packing(psd, n=int(recipe["n"]), density=recipe["density"], seed=recipe["seed"],
+                                  progress=progress)
+        else:
+            spec = recipe["domain"]
+            if spec != PAPER_RECIPE["domain"]:
+                from ..packing import Cylinder
+
+                domain = Cylinder(spec["diameter"] / 2.0, 0.0, spec["height"])
+            else:
+                domain = paper_cylinder()
+            loose = loose_packing(psd, domain=domain, density=recipe["density"], seed=recipe["seed"],
+                                  progress=progress)
+        timings["loose"] = time.perf_counter() - start
+        start = time.perf_counter()
+        if recipe["mode"] == "hot_press":
+            parameters = HotPressParameters(**recipe["parameters"])
+            snapshots = hot_press(loose, recipe["porosities"], parameters=parameters, progress=progress)
+        elif recipe["mode"] == "geometric":
+            snapshots = compact_geometric(loose, recipe["porosities"], progress=progress)
+        else:
+            raise InputError(f"recipe mode must be 'hot_press' or 'geometric', got {recipe['mode']!r}")
+        timings["densify"] = time.perf_counter() - start
+        start = time.perf_counter()
+        samples = int(recipe.get("union_samples", 200_000))
+        tagged = []
+        for packing in [loose, *snapshots]:
+            metadata = dict(packing.metadata, recipe=recipe)
+            tagged.append(describe(dataclasses.replace(packing, metadata=metadata), samples=samples))
+        timings["describe"] = time.perf_counter() - start
+    return tagged[0], tagged[1:]
+
+
+def _data_file(name: str) -> Packing:
+    from ..io import read_npz
+
+    with resources.as_file(resources.files("refdem.data") / name) as path:
+        if not os.path.exists(path):
+            raise FileNotFoundError(f"the shipped sample {name} is missing from refdem/data; "
+                                    f"run scripts/make_paper_snapshots.py")
+        return read_npz(path)
+
+
+def paper_snapshots() -> list[Packing]:
+    """The four shipped snapshots, in the order of Table 1 (porosity 0.216, 0.164, 0.106, 0.050).
+
+    Returns
+    -------
+    list of Packing
+        Each in its compacted cylinder, ``metadata`` with ``porosity``
+        (sum of spheres), ``porosity_union``, ``relative_density``,
+        ``punch_pressure`` [Pa], ``step``, ``seed``, ``method`` and ``recipe``.
+    """
+    return [_data_file(name) for name in SNAPSHOT_FILES]
+
+
+def paper_loose() -> Packing:
+    """The shipped loose packing (tap density 0.65) the snapshots were pressed from."""
+    return _data_file(LOOSE_FILE)
+
+
+def save(loose: Packing, snapshots: Sequence[Packing], directory: str | os.PathLike, *,
+         overwrite: bool = False, formats: Sequence[str] = ("npz",)) -> list[str]:
+    """Write the loose packing and the snapshots under the shipped names; return the paths.
+
+    ``formats`` may add ``"csv"`` (:func:`refdem.io.write_csv`, in um) and
+    ``"vtu"`` (:func:`refdem.io.write_vtu`).
+    """
+    from .. import io
+
+    os.makedirs(directory, exist_ok=True)
+    paths = []
+    for packing, name in zip([loose, *snapshots], [LOOSE_FILE, *SNAPSHOT_FILES], strict=False):
+        stem = os.path.join(os.fspath(directory), name[:-4])
+        for kind in formats:
+            path = f"{stem}.{kind}"
+            if kind == "npz":
+                io.write_npz(path, packing, overwrite=overwrite)
+            elif kind == "csv":
+                io.write_csv(path, packing, length_unit="um", overwrite=overwrite)
+            elif kind == "vtu":
+                io.write_vtu(path, packing, overwrite=overwrite)
+            else:
+                raise InputError(f"unknown format {kind!r}; use npz, csv or vtu")
+            paths.append(path)
+    return paths
+
+
+def _same(a: Packing, b: Packing) -> bool:
+    return bool(np.array_equal(a.centers, b.centers) and np.array_equal(a.radii, b.radii)
+                and a.domain == b.domain)
+
+
+def add_generate_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``refdem generate`` to ``parser``."""
+    parser.add_argument("--out", required=True, help="output directory (created if missing)")
+    parser.add_argument("--mode", choices=("hot_press", "geometric"), default=PAPER_RECIPE["mode"])
+    parser.add_argument("--seed", type=int, default=PAPER_RECIPE["seed"])
+    parser.add_argument("--n", type=int, default=None,
+                        help="number of particles instead of filling the paper's cylinder")
+    parser.add_argument("--density", type=float, default=PAPER_RECIPE["density"],
+                        help="tap (relative) density of the loose packing (default %(default)s)")
+    parser.add_argument("--porosities", type=float, nargs="+", default=PAPER_RECIPE["porosities"],
+                        help="target porosities, decreasing (default: Table 1)")
+    parser.add_argument("--pressure", type=float, default=None, help="punch pressure [MPa]")
+    parser.add_argument("--format", dest="formats", nargs="+", default=["npz"],
+                        choices=("npz", "csv", "vtu"))
+    parser.add_argument("--force", action="store_true", help="replace existing files (default: refuse)")
+    parser.add_argument("--check", action="store_true",
+                        help="compare with the shipped snapshots (exit 1 unless identical)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def recipe_from_arguments(args: argparse.Namespace) -> dict[str, Any]:
+    """The recipe that the options of ``refdem generate`` ask for."""
+    recipe = copy.deepcopy(PAPER_RECIPE)
+    recipe.update({"mode": args.mode, "seed": args.seed, "density": args.density,
+                   "porosities": list(args.porosities)})
+    if args.n is not None:
+        recipe["n"] = args.n
+        recipe.pop("domain")
+    if args.pressure is not None:
+        recipe["parameters"]["pressure"] = args.pressure * 1e6
+    return recipe
+
+
+def run_generate(args: argparse.Namespace) -> int:
+    """Run ``refdem generate`` (parsed options); return the exit status (1: ``--check`` mismatch).
+
+    Refuses (``FileExistsError``) before computing anything when an output
+    file exists and ``--force`` is not given.
+    """
+    recipe = recipe_from_arguments(args)
+    names = [LOOSE_FILE, *SNAPSHOT_FILES][: 1 + len(recipe["porosities"])]
+    existing = [os.path.join(args.out, f"{name[:-4]}.{kind}") for name in names for kind in args.formats]
+    existing = [path for path in existing if os.path.exists(path)]
+    if existing and not args.force:
+        raise FileExistsError(f"{existing[0]} exists (and {len(existing) - 1} more); use --force to "
+                              f"replace, or another --out")
+    timings: dict[str, float] = {}
+    loose, snapshots = make_paper_snapshots(recipe, progress=None if args.quiet else text_bar(),
+                                            timings=timings)
+    paths = save(loose, snapshots, args.out, overwrite=args.force, formats=args.formats)
+    for path in paths:
+        print(f"wrote {path}")
+    for packing in snapshots:
+        m = packing.metadata
+        print(f"porosity {m['porosity']:.4f} (union {m['porosity_union']:.4f}), {packing.n} particles, "
+              f"step {m['step']}")
+    print("time: " + ", ".join(f"{key} {value:.1f} s" for key, value in timings.items()))
+    if args.check:
+        shipped = [paper_loose(), *paper_snapshots()]
+        same = len(snapshots) == 4 and all(
+            _same(a, b) for a, b in zip([loose, *snapshots], shipped, strict=True))
+        print("identical to the shipped snapshots" if same else "DIFFERENT from the shipped snapshots")
+        return 0 if same else 1
+    return 0
+
+
+def generate_main(argv: Sequence[str] | None = None) -> int:
+    """``refdem generate`` as a function: parse ``argv``, run, return the exit status (2: an error)."""
+    parser = argparse.ArgumentParser(
+        prog="refdem generate",
+        description="Generate the loose packing and the hot-pressed snapshots of the paper "
+                    "(Nisar et al. 2024, section 4.1) from their recipe, bit for bit.")
+    add_generate_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        return run_generate(args)
+    except (RefdemError, FileExistsError) as error:
+        print(f"refdem generate: error: {error}", file=sys.stderr)
+        return 2
