@@ -75,8 +75,9 @@ def ru_maxrss_mb() -> float:
 def library_fingerprint() -> dict[str, str]:
     """Short sha256 of every refdem source file: the library is edited while we benchmark."""
     out = {}
-    for path in sorted((LIBRARY / "refdem").glob("*.py")):
-        out[path.name] = hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+    root = LIBRARY / "refdem"
+    for path in sorted(root.rglob("*.py")):
+        out[path.relative_to(root).as_posix()] = hashlib.sha256(path.read_bytes()).hexdigest()[:12]
     return out
 
 
