@@ -468,8 +468,12 @@ EFFECT = "Continuum check: what the FEM-tabulated law changes in kappa_eff"
 
 def _law_effect_cases():
     import refdem.data
+    from refdem.samples import paper_snapshots
 
-    return [("demo packing (bundled, 16,184 particles)", refdem.data.demo_packing())]
+    cases = [("demo packing (bundled, 16,184 particles)", refdem.data.demo_packing())]
+    for k, packing in enumerate(paper_snapshots(), start=1):
+        cases.append((f"paper sample {k} (porosity {packing.metadata['porosity']:.3f})", packing))
+    return cases
 
 
 def test_fem_law_effect_on_kappa_eff(report):
