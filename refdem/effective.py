@@ -482,21 +482,9 @@ def prepare(packing: Packing, *, neck: str | NeckRule = "constant_volume", corre
     if len(contacts) == 0:
         raise NoContactsError(f"no two of the {packing.n} particles overlap: there is no network")
     start = time.perf_counter()
-    radii = packing.radii
-    r_i, r_j = radii[contacts.pairs[:, 0]], radii[contacts.pairs[:, 1]]
-    raw = np.asarray(rule(r_i, r_j, contacts.overlaps), dtype=float)
-    if raw.shape != contacts.overlaps.shape or not np.all(np.isfinite(raw) & (raw > 0)):
-        raise InputError(
-            f"neck rule {_neck_name(neck)!r} must return finite radii > 0 of shape "
-            f"{contacts.overlaps.shape}"
-        )
-    r_min = np.minimum(r_i, r_j)
-    capped = raw >= r_min
-    neck_radii = np.minimum(raw, r_min)
-    alpha = np.ones(packing.n)
-    if correction:
-        fixed = neck_module.correct(contacts.pairs, neck_radii, radii)
-        neck_radii, alpha = fixed.neck_radii, fixed.alpha
+    necks = neck_module.contact_necks(contacts.pairs, contacts.overlaps, packing.radii, neck=rule,
+                                      correction=correction)
+    neck_radii, capped, alpha = necks.neck_radii, necks.capped, necks.alpha
     seconds["necks"] = time.perf_counter() - start
     start = time.perf_counter()
     if electrodes is None:

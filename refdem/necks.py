@@ -27,7 +27,9 @@ import numpy as np
 from .errors import ConvergenceError, InputError, NonFiniteError, RadiusError, ShapeError
 
 __all__ = [
+    "ContactNecks",
     "Correction",
+    "contact_necks",
     "coble",
     "constant_volume",
     "correct",
@@ -652,3 +654,70 @@ def correct(pairs, neck_radii, radii) -> Correction:
         alpha=alpha,
         n_corrected=int(np.count_nonzero(alpha < 1.0)),
     )
+
+
+# --------------------------------------------------------------------------
+# the necks of a packing's contacts: rule, cap, correction
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactNecks:
+    """Neck radii of a set of contacts as the conduction model uses them (:func:`contact_necks`).
+
+    Attributes
+    ----------
+    neck_radii : (m,) ndarray
+        After the cap at r_min and the correction [m].
+    capped : (m,) bool ndarray
+        Contacts whose rule gave ``a >= r_min`` (a = r_min) [-].
+    alpha : (n,) ndarray
+        Correction factor of each particle (1 without the correction) [-].
+    """
+
+    neck_radii: np.ndarray
+    capped: np.ndarray
+    alpha: np.ndarray
+
+
+def contact_necks(pairs, overlaps, radii, *, neck: str | Callable[..., np.ndarray] = "constant_volume",
+                  correction: bool = True) -> ContactNecks:
+    """Apply the neck rule to every contact, cap at ``r_min`` and correct (MODEL.md 2).
+
+    Parameters
+    ----------
+    pairs : (m, 2) int ndarray
+        Particle indices of each contact [-].
+    overlaps : (m,) ndarray
+        Overlap h of each contact [m].
+    radii : (n,) ndarray
+        Particle radii [m].
+    neck : str or callable
+        A name or callable accepted by :func:`neck_rule`.
+    correction : bool
+        Apply the grain-boundary-fraction correction (:func:`correct`).
+
+    Returns
+    -------
+    ContactNecks
+
+    Raises
+    ------
+    InputError
+        If the rule returns a wrong shape or radii that are not finite and > 0.
+    """
+    rule = neck_rule(neck)
+    radii = np.asarray(radii, dtype=float)
+    r_i, r_j = radii[pairs[:, 0]], radii[pairs[:, 1]]
+    raw = np.asarray(rule(r_i, r_j, overlaps), dtype=float)
+    if raw.shape != np.shape(overlaps) or not np.all(np.isfinite(raw) & (raw > 0)):
+        name = neck if isinstance(neck, str) else getattr(neck, "__name__", "callable")
+        raise InputError(f"neck rule {name!r} must return finite radii > 0 of shape "
+                         f"{np.shape(overlaps)}")
+    r_min = np.minimum(r_i, r_j)
+    capped = raw >= r_min
+    neck_radii = np.minimum(raw, r_min)
+    alpha = np.ones(radii.size)
+    if correction:
+        fixed = correct(pairs, neck_radii, radii)
+        neck_radii, alpha = fixed.neck_radii, np.asarray(fixed.alpha)
+    return ContactNecks(neck_radii, capped, alpha)

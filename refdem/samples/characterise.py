@@ -181,15 +181,10 @@ def neck_statistics(packing: Packing, *, neck: str = "constant_volume", correcti
     if len(contacts) == 0:
         raise InputError(f"no two of the {packing.n} particles overlap: no neck to characterise")
     radii = packing.radii
-    r_i, r_j = radii[contacts.pairs[:, 0]], radii[contacts.pairs[:, 1]]
-    raw = np.asarray(neck_module.neck_rule(neck)(r_i, r_j, contacts.overlaps), dtype=float)
-    r_min = np.minimum(r_i, r_j)
-    capped = raw >= r_min
-    necks = np.minimum(raw, r_min)
-    alpha = np.ones(packing.n)
-    if correction:
-        fixed = neck_module.correct(contacts.pairs, necks, radii)
-        necks, alpha = fixed.neck_radii, np.asarray(fixed.alpha)
+    r_min = np.minimum(radii[contacts.pairs[:, 0]], radii[contacts.pairs[:, 1]])
+    result = neck_module.contact_necks(contacts.pairs, contacts.overlaps, radii, neck=neck,
+                                       correction=correction)
+    necks, capped, alpha = result.neck_radii, result.capped, result.alpha
     pair_alpha = np.minimum(alpha[contacts.pairs[:, 0]], alpha[contacts.pairs[:, 1]])
     ratios = necks / r_min
     coordination = contacts.coordination()
