@@ -1,6 +1,6 @@
 .PHONY: demo test lint bench
 
-# The main job on the bundled demo packing (installs refdem first).
+# The main job: the paper's study on the bundled snapshots (installs refdem first).
 demo:
 	bash scripts/demo.sh
 

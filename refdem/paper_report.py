@@ -153,8 +153,8 @@ def _plausibility(data: dict[str, Any]) -> list[str]:
     bulk = 9.8e5
     above_hs = [s for s in data["samples"] if s["kappa_no_gb"] > s["hashin_shtrikman_upper"]]
     above_bulk = [s for s in data["samples"] if s["kappa_no_gb"] > bulk]
-    text = ("Plausibility: no isotropic porous body with insulating pores conducts better than "
-            "the Hashin-Shtrikman upper bound 2 (1 - p) / (2 + p) kappa. ")
+    text = ("No isotropic porous body with insulating pores conducts better than the "
+            "Hashin-Shtrikman upper bound 2 (1 - p) / (2 + p) kappa. ")
     if not above_hs:
         return ["## Plausibility", "", text + "Every kappa without grain boundary lies below it.",
                 ""]
@@ -378,6 +378,9 @@ def _figures(study: Study, out: pathlib.Path) -> None:
     lam = study.calibration.eps_over_delta
     ax.plot(d_um, lam * study.map_thicknesses, "r--",
             label=f"fit: eps = {lam:.4g} 1/m x delta_gb")
+    paper_ratio = PAPER_EPS / PAPER_THICKNESS
+    ax.plot(d_um, paper_ratio * study.map_thicknesses, "r:",
+            label=f"the paper's line: eps = {paper_ratio:.4g} 1/m x delta_gb")
     ax.plot([PAPER_THICKNESS * 1e6], [PAPER_EPS], "r*", ms=14, label="paper's pair (0.23 um, 0.16)")
     ax.set_ylim(*MAP_FACTORS)
     ax.set_xlabel("delta_gb [um]")

@@ -211,3 +211,31 @@ def test_docs_paper_summary_matches_the_code():
     assert_allclose(cal.eps_over_delta, data["calibration"]["eps_over_delta"], rtol=1e-7)
     with_gb = [paper.kappa_at_ratio(s, cal.eps_over_delta).value for s in scenes]
     assert_allclose(with_gb, [s["kappa_gb"] for s in documented], rtol=1e-7)
+
+
+def test_seed_scatter_script_on_a_small_recipe():
+    """scripts/seed_scatter.py: per-seed kappas from independent solves, mean and spread by hand."""
+    import pathlib
+    import runpy
+
+    from refdem.samples import PAPER_RECIPE, make_paper_snapshots
+
+    script = runpy.run_path(str(pathlib.Path(__file__).parents[1] / "scripts" / "seed_scatter.py"))
+    recipe = dict(PAPER_RECIPE, n=250, density=0.55, porosities=[0.35, 0.25], union_samples=5_000)
+    recipe.pop("domain")
+    ratio = 4e5
+    result = script["scatter"](recipe, [3, 4], ratio)
+    assert result["seeds"] == ["3", "4"]
+    values = []
+    for seed in (3, 4):
+        _, snapshots = make_paper_snapshots(dict(recipe, seed=seed))
+        direct = [refdem.prepare(p).effective_conductivity(
+            conductivity=KAPPA, solver="direct", grain_boundary=(1e-6, ratio * 1e-6)).value
+            for p in snapshots]
+        got = [row["kappa_gb"] for row in result["runs"][str(seed)]["rows"]]
+        assert_allclose(got, direct, rtol=1e-8)
+        values.append(direct)
+    values = np.array(values)
+    for k, stat in enumerate(result["per_sample"]):
+        assert_allclose(stat["kappa_gb_mean"], values[:, k].mean(), rtol=1e-8)
+        assert_allclose(stat["kappa_gb_std"], values[:, k].std(ddof=1), rtol=1e-6, atol=1e-9 * values.max())
