@@ -188,9 +188,10 @@ def markdown(study: Study, data: dict[str, Any]) -> str:
             f"K_c = eps kappa pi a^2 / delta_gb depends on eps / delta_gb only. The fit: "
             f"eps / delta_gb = {cal['eps_over_delta']:.5g} 1/m (eps = {cal['eps']:.4f} at "
             f"delta_gb = {cal['delta_gb'] * 1e6:.2f} um). The paper's pair (eps = {PAPER_EPS}, "
-            f"delta_gb = {PAPER_THICKNESS * 1e6:.2f} um) is {cal['paper_eps_over_delta']:.5g} 1/m, "
-            f"{cal['eps_over_delta'] / cal['paper_eps_over_delta'] - 1:+.1%} from the fitted line; "
-            f"with it sample 2 gives {cal['kappa_at_paper_pair']:.4g} S/m. The paper does not "
+            f"delta_gb = {PAPER_THICKNESS * 1e6:.2f} um) is {cal['paper_eps_over_delta']:.5g} 1/m: "
+            f"the fitted ratio differs from it by "
+            f"{cal['eps_over_delta'] / cal['paper_eps_over_delta'] - 1:+.1%}, and the paper's pair "
+            f"gives sample 2 {cal['kappa_at_paper_pair']:.4g} S/m. The paper does not "
             f"publish the measurement scatter; each 1 % of error in the measured kappa moves "
             f"the fitted ratio by {100 * cal['ratio_change_per_percent_of_kappa']:.2f} % "
             f"(d ln ratio / d ln kappa = {cal['dlnratio_dlnkappa']:.3f}).", ""]
