@@ -246,7 +246,7 @@ def calibrate(scene: Scene, target: float, *, low: float = 1e4, high: float = 1e
     sensitivity = 2 * step / (math.log(up) - math.log(down))
     paper = kappa_at_ratio(scene, PAPER_EPS / PAPER_THICKNESS, conductivity=conductivity,
                            particle_law=particle_law, x0=at.potentials).value
-    solves += 5
+    solves += 4  # at, up, down, paper
     return Calibration(lam, lam * PAPER_THICKNESS, PAPER_THICKNESS, target, at.value,
                        sensitivity, PAPER_EPS / PAPER_THICKNESS, paper, solves,
                        time.perf_counter() - start, at.potentials)

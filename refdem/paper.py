@@ -48,7 +48,7 @@ from .effective import Effective, Scene, prepare
 from .electrodes import layers
 from .errors import InputError
 from .explicit import ExplicitOptions
-from .packing import Cylinder, Packing
+from .packing import Packing
 
 __all__ = [
     "BULK_CONDUCTIVITY",
@@ -174,10 +174,30 @@ def _fit_all(scenes: Sequence[Scene], low: float, high: float) -> dict[str, floa
             "max_rel_error": float(np.max(np.abs(np.expm1(r)))), "evaluations": len(cache)}
 
 
+def _row(name: str, no_gb: Sequence[float], ratio: float | None = None,
+         with_gb: Sequence[float] | None = None, note: str = "") -> dict[str, Any]:
+    """One ablation row: kappa without gb, the calibrated ratio and the errors with it."""
+    if ratio is None:
+        return {"name": name, "kappa_no_gb": list(no_gb), "eps_over_delta": None,
+                "kappa_gb": None, "rel_error": None, "note": note}
+    errors = [(k - row.kappa) / row.kappa for k, row in zip(with_gb, TABLE1, strict=True)]
+    i_cal = CALIBRATION_SAMPLE - 1
+    return {"name": name, "kappa_no_gb": list(no_gb), "eps_over_delta": ratio,
+            "kappa_gb": list(with_gb), "rel_error": errors,
+            "max_validation_error": max(abs(e) for i, e in enumerate(errors) if i != i_cal),
+            "note": note}
+
+
 def _ablation(name: str, scenes: Sequence[Scene], *, particle_law: str = "hemisphere",
-              length_factor: Sequence[float] | None = None) -> dict[str, Any]:
-    """Kappa_eff without gb, the recalibrated ratio and the validation errors for one variant."""
-    no_gb = [kappa_at_ratio(s, None, particle_law=particle_law).value for s in scenes]
+              length_factor: Sequence[float] | None = None,
+              no_gb: Sequence[float] | None = None) -> dict[str, Any]:
+    """Kappa_eff without gb, the recalibrated ratio and the validation errors for one variant.
+
+    ``no_gb`` (kappa without gb of these scenes and this law, before ``length_factor``)
+    saves the solves when the caller has them.
+    """
+    if no_gb is None:
+        no_gb = [kappa_at_ratio(s, None, particle_law=particle_law).value for s in scenes]
     factor = list(length_factor) if length_factor is not None else [1.0] * len(scenes)
     no_gb = [k * f for k, f in zip(no_gb, factor, strict=True)]
     i_cal = CALIBRATION_SAMPLE - 1
@@ -185,15 +205,10 @@ def _ablation(name: str, scenes: Sequence[Scene], *, particle_law: str = "hemisp
     try:
         cal = calibrate(scenes[i_cal], target, particle_law=particle_law)
     except InputError as error:
-        return {"name": name, "kappa_no_gb": no_gb, "eps_over_delta": None,
-                "kappa_gb": None, "rel_error": None, "note": str(error)}
+        return _row(name, no_gb, note=str(error))
     with_gb = [kappa_at_ratio(s, cal.eps_over_delta, particle_law=particle_law).value * f
                for s, f in zip(scenes, factor, strict=True)]
-    errors = [(k - row.kappa) / row.kappa for k, row in zip(with_gb, TABLE1, strict=True)]
-    return {"name": name, "kappa_no_gb": no_gb, "eps_over_delta": cal.eps_over_delta,
-            "kappa_gb": with_gb, "rel_error": errors,
-            "max_validation_error": max(abs(e) for i, e in enumerate(errors) if i != i_cal),
-            "note": ""}
+    return _row(name, no_gb, cal.eps_over_delta, with_gb)
 
 
 def _neck_statistics(scene: Scene, bins: np.ndarray) -> dict[str, Any]:
@@ -249,16 +264,16 @@ def _explicit_study(scene: Scene, reference: Effective, *, beta: float = 2e-4,
             outcome = "stopped"
             value = result.value
         except (ConvergenceError, NonFiniteError) as error:
-            history = getattr(error, "history", None) or getattr(
-                getattr(error, "report", None), "history", None) or {}
+            history = getattr(error, "history", {})
             outcome = f"failed: {type(error).__name__}: {error}"
             value = math.nan
         dt = float(history["dt"]) if "dt" in history else None
         kappa = np.asarray(history.get("power", []), dtype=float) * scale
         error_k = np.abs(kappa / reference.value - 1.0)
-        within = np.flatnonzero(error_k > target)
-        reached = (int(within[-1]) + 1 if within.size else 0) if error_k.size else None
-        if reached is not None and reached >= error_k.size:
+        # the first iteration after which the error stays <= target (None: never in this run)
+        above = np.flatnonzero(error_k > target)
+        reached = int(above[-1]) + 1 if above.size else 0
+        if reached >= error_k.size:
             reached = None
         runs[label] = {
             "outcome": outcome, "iterations": int(kappa.size), "kappa": value,
@@ -343,20 +358,20 @@ def run_study(snapshots: Sequence[Packing], *, explicit: bool = True, ablations:
         say("ablations")
         t0 = time.perf_counter()
         fit_all = _fit_all(scenes, 1e4, 1e9)
-        rows.append(_ablation("baseline: constant-volume neck, correction, 1.08 law", scenes))
+        kappa_no_gb = [a.value for a in no_gb]
+        rows.append(_row("baseline: constant-volume neck, correction, 1.08 law", kappa_no_gb,
+                         calibration.eps_over_delta, [b.value for b in with_gb]))
         rows.append(_ablation("Coble neck", [prepare(p, neck="coble") for p in snapshots]))
         rows.append(_ablation("no grain-boundary-fraction correction",
                               [prepare(p, correction=False) for p in snapshots]))
         rows.append(_ablation("particle law: FEM table", scenes, particle_law="fem"))
-        heights = []
+        # kappa scales with L: the electrode planes' distance over the centre distance
+        planes = []
         for packing, scene in zip(snapshots, scenes, strict=True):
-            if isinstance(packing.domain, Cylinder):
-                heights.append(scene.length / (packing.domain.z_max - packing.domain.z_min))
-            else:
-                low_z, high_z = packing.bounds(scene.axis)
-                heights.append(scene.length / (high_z - low_z))
+            z_low, z_high = packing.bounds(scene.axis)
+            planes.append((z_high - z_low) / scene.length)
         rows.append(_ablation("L = domain height (electrode planes), not centre distance",
-                              scenes, length_factor=[1.0 / h for h in heights]))
+                              scenes, length_factor=planes, no_gb=kappa_no_gb))
         for thickness in (5e-6, 10e-6):
             rows.append(_ablation(
                 f"electrodes: layers {thickness * 1e6:g} um thick",

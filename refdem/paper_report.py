@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .paper import (
+    CALIBRATION_SAMPLE,
     MAP_FACTORS,
     MAP_THICKNESSES,
     PAPER_EPS,
@@ -272,6 +273,16 @@ def write(study: Study, directory: str | os.PathLike, *, overwrite: bool = False
 # ----------------------------------------------------------------------------- figures
 
 
+def _porosity_axes(plt, p_line, table_p, experiment):
+    """kappa_eff against porosity with the Hashin-Shtrikman bound and Table 1 (Figs. 8, 10)."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    ax.plot(p_line, hashin_shtrikman_upper(p_line), "k:", label="Hashin-Shtrikman upper bound")
+    ax.plot(table_p, experiment, "s", color="C3", label="experiment (Table 1)")
+    ax.set_xlabel("porosity")
+    ax.set_ylabel("kappa_eff [S/m]")
+    return fig, ax
+
+
 def _figures(study: Study, out: pathlib.Path) -> None:
     import matplotlib
 
@@ -313,7 +324,8 @@ def _figures(study: Study, out: pathlib.Path) -> None:
         ax.legend()
         ax = axes[0, 1]
         rec = long["history"].get("recorded", np.empty((0, 0)))
-        z = study.scenes[1].packing.centers[list(study.explicit["record_nodes"]), 2] \
+        z = study.scenes[CALIBRATION_SAMPLE - 1].packing.centers[
+            list(study.explicit["record_nodes"]), 2] \
             if study.scenes else np.zeros(rec.shape[1] if rec.ndim == 2 else 0)
         for k in range(rec.shape[1] if rec.ndim == 2 else 0):
             ax.plot(np.arange(1, rec.shape[0] + 1), rec[:, k], label=f"z = {z[k] * 1e6:.0f} um")
@@ -340,7 +352,7 @@ def _figures(study: Study, out: pathlib.Path) -> None:
         ax.legend(fontsize=8)
         ax = axes[1, 1]
         if study.scenes:
-            scene = study.scenes[1]
+            scene = study.scenes[CALIBRATION_SAMPLE - 1]
             c = scene.packing.centers
             slab = np.abs(c[:, 1] - np.median(c[:, 1])) < np.mean(scene.packing.radii)
             v = study.explicit["potentials"]
@@ -356,13 +368,9 @@ def _figures(study: Study, out: pathlib.Path) -> None:
     plt.close(fig)
 
     # Fig. 8: no grain boundary
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    ax.plot(p_line, hashin_shtrikman_upper(p_line), "k:", label="Hashin-Shtrikman upper bound")
-    ax.plot(table_p, experiment, "s", color="C3", label="experiment (Table 1)")
+    fig, ax = _porosity_axes(plt, p_line, table_p, experiment)
     ax.plot(porosity, [s.kappa_no_gb for s in study.samples], "o-", color="C0",
             label="refdem, no grain boundary")
-    ax.set_xlabel("porosity")
-    ax.set_ylabel("kappa_eff [S/m]")
     ax.set_title("Effective conductivity without grain boundary (cf. Fig. 8)")
     ax.legend()
     fig.tight_layout()
@@ -393,9 +401,7 @@ def _figures(study: Study, out: pathlib.Path) -> None:
     plt.close(fig)
 
     # Fig. 10: validation
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    ax.plot(p_line, hashin_shtrikman_upper(p_line), "k:", label="Hashin-Shtrikman upper bound")
-    ax.plot(table_p, experiment, "s", color="C3", label="experiment (Table 1)")
+    fig, ax = _porosity_axes(plt, p_line, table_p, experiment)
     ax.plot(porosity, [s.kappa_no_gb for s in study.samples], "o--", color="C0", alpha=0.5,
             label="refdem, no grain boundary")
     ax.plot(porosity, [s.kappa_gb for s in study.samples], "o-", color="C2",
@@ -403,8 +409,6 @@ def _figures(study: Study, out: pathlib.Path) -> None:
     for s in study.samples:
         ax.annotate(f"{s.rel_error:+.1%}", (s.porosity, s.kappa_gb), textcoords="offset points",
                     xytext=(5, -12), fontsize=8)
-    ax.set_xlabel("porosity")
-    ax.set_ylabel("kappa_eff [S/m]")
     ax.set_title("Validation (cf. Fig. 10)")
     ax.legend()
     fig.tight_layout()
