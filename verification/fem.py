@@ -52,7 +52,6 @@ import os
 import tempfile
 
 import numpy as np
-import scipy.interpolate
 import scipy.optimize
 import scipy.sparse.linalg
 import threadpoolctl
