@@ -23,6 +23,7 @@ __all__ = [
     "NoPathError",
     "ConvergenceError",
     "SingularSystemError",
+    "SolutionCheckError",
     "FileFormatError",
     "LengthRangeError",
     "OutputError",
@@ -114,6 +115,31 @@ class ConvergenceError(RefdemError):
 
 class SingularSystemError(RefdemError):
     """The condensed conductance matrix is numerically singular (extreme conductance contrast)."""
+
+
+class SolutionCheckError(ConvergenceError):
+    """A solution fails the check every solution gets (:mod:`refdem.check`).
+
+    Its potentials leave the electrode potentials' range, break Kirchhoff's
+    law at a free node, or its three measurements of the current disagree
+    beyond the accuracy asked for: an iterative method stopped short of it,
+    or float64 could not resolve the network.  A :class:`ConvergenceError`,
+    so that handlers of solver failures catch it too.
+
+    Parameters
+    ----------
+    message : str
+        One line: what failed, by how much, and the limit.
+    check : refdem.check.SolutionCheck, optional
+        The figures and limits.
+    report : refdem.solvers.SolverReport, optional
+        What the solver did.
+    """
+
+    def __init__(self, message: str, report: object | None = None, *,
+                 check: object | None = None) -> None:
+        super().__init__(message, report)
+        self.check = check
 
 
 class FileFormatError(InputError):

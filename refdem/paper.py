@@ -48,7 +48,7 @@ from .calibration import (
 )
 from .effective import Effective
 from .electrodes import layers
-from .errors import ConvergenceError, InputError, NonFiniteError
+from .errors import ConvergenceError, InputError, NonFiniteError, SolutionCheckError
 from .experiment import BULK_CONDUCTIVITY, TABLE1, Measurement
 from .explicit import ExplicitOptions
 from .necks import NeckStatistics, neck_statistics
@@ -136,7 +136,7 @@ class ExplicitRun:
     """One run of the paper's explicit scheme (Fig. 7) against a converged reference."""
 
     label: str
-    outcome: str  # "stopped" or "failed: ..."
+    outcome: str  # "stopped", "stopped; refused by the solution check: ..." or "failed: ..."
     iterations: int
     kappa: float  # at the stop [S/m] (NaN when it failed)
     error_at_stop: float  # |kappa / reference - 1| [-]
@@ -282,6 +282,11 @@ def _explicit_run(scene: Scene, reference: Effective, label: str, options: Expli
         history = result.solver.history
         outcome = "stopped"
         value = result.value
+    except SolutionCheckError as error:
+        # The rule stopped, but the solution check refuses the result (Fig. 7's point).
+        history = error.report.history
+        outcome = f"stopped; refused by the solution check: {error.check.violations[0]}"
+        value = error.check.current * scene.length / (reference.voltage * scene.area)
     except (ConvergenceError, NonFiniteError) as error:
         report = getattr(error, "report", None)
         history = report.history if report is not None else {}

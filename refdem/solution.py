@@ -23,16 +23,21 @@ import numbers
 import numpy as np
 
 from . import explicit as explicit_module
-from .errors import InputError
+from .check import SolutionCheck, check_solution, require
+from .contraction import Refined, contract
+from .errors import InputError, SolutionCheckError
 from .explicit import ExplicitOptions
-from .network import Network, condense
+from .network import LinearSystem, Network, condense
 from .reduction import Reduction
 from .solvers import SOLVERS, Problem, SolverReport
 
-__all__ = ["DEFAULT_VOLTAGE", "Solution", "solve", "method_names"]
+__all__ = ["DEFAULT_VOLTAGE", "VOLTAGE_RANGE", "Solution", "solve", "method_names"]
 
 #: The paper's applied potential difference [V].
 DEFAULT_VOLTAGE = 3.5e-5
+#: Accepted |voltage| [V]: results are linear in it, and within these bounds the
+#: power K dV^2 of any branch with 1e-100 <= K <= 1e100 S is a normal double.
+VOLTAGE_RANGE = (1e-100, 1e100)
 
 
 def method_names() -> tuple[str, ...]:
@@ -66,7 +71,15 @@ class Solution:
     reduction : Reduction
         The floating and dead-end nodes removed before the solve.
     report : SolverReport
-        What the solver did.
+        What the solver did (on the contracted network, if one was merged).
+    contraction : Refined or None
+        The node sets merged because their branches are far stronger than
+        their surroundings (:mod:`refdem.contraction`), the currents in the
+        merged branches and the two-level steps; None if nothing was merged.
+    check : SolutionCheck or None
+        The maximum principle, Kirchhoff's law and the agreement of the
+        currents, measured (:mod:`refdem.check`); :func:`solve` sets it and
+        refuses a solution that fails it.
     """
 
     network: Network
@@ -79,6 +92,8 @@ class Solution:
     power: float
     reduction: Reduction
     report: SolverReport
+    contraction: Refined | None = None
+    check: SolutionCheck | None = None
 
     def __post_init__(self) -> None:
         for name in ("top", "bottom", "potentials"):
@@ -100,22 +115,28 @@ class Solution:
         return self.reduction.branch_mask(len(self.network))
 
     def branch_currents(self) -> np.ndarray:
-        """Current in each branch, ``pairs[:, 0]`` to ``pairs[:, 1]`` [A]; 0 where removed."""
+        """Current in each branch, ``pairs[:, 0]`` to ``pairs[:, 1]`` [A]; 0 where removed.
+
+        ``K_ij (V_i - V_j)``, except in merged branches (:attr:`contraction`),
+        whose drops are below the rounding of the potentials: their currents
+        come from Kirchhoff's law inside each merged set.
+        """
         flow = self.network.branch_currents(np.nan_to_num(self.potentials, nan=0.0))
         flow[~self.active_branches] = 0.0
+        if self.contraction is not None:
+            flow[self.reduction.branches[self.contraction.contraction.merged]] = \
+                self.contraction.merged_currents
         return flow
 
     def node_currents(self) -> np.ndarray:
-        """Net current leaving each node, ``(K V)_i`` over the active branches [A].
+        """Net current leaving each node into the active branches, ``(K V)_i`` [A].
 
         ~0 at free nodes (Kirchhoff's residual); the electrode currents at prescribed ones.
         """
-        active = np.where(self.active_branches, self.network.conductances, 0.0)
-        potentials = np.nan_to_num(self.potentials, nan=0.0)
-        flow = active * (potentials[self.network.pairs[:, 0]] - potentials[self.network.pairs[:, 1]])
-        n = self.network.n
-        return (np.bincount(self.network.pairs[:, 0], weights=flow, minlength=n)
-                - np.bincount(self.network.pairs[:, 1], weights=flow, minlength=n))
+        flow = self.branch_currents()
+        n, pairs = self.network.n, self.network.pairs
+        return (np.bincount(pairs[:, 0], weights=flow, minlength=n)
+                - np.bincount(pairs[:, 1], weights=flow, minlength=n))
 
     def __repr__(self) -> str:
         return (f"Solution({self.network.n} nodes, I = {self.current:.6e} A at "
@@ -129,6 +150,10 @@ def _check_voltage(voltage: object) -> float:
     value = float(voltage)
     if not (np.isfinite(value) and value != 0):
         raise InputError(f"voltage must be finite and non-zero [V], got {voltage!r}")
+    low, high = VOLTAGE_RANGE
+    if not low <= abs(value) <= high:
+        raise InputError(f"|voltage| must lie in [{low:g}, {high:g}] V (the results are linear in "
+                         f"it), got {voltage!r}")
     return value
 
 
@@ -150,7 +175,8 @@ def _check_iterations(max_iterations: object) -> int | None:
 def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
           voltage: float = DEFAULT_VOLTAGE, method: str | ExplicitOptions = "auto",
           rtol: float = 1e-10, x0: np.ndarray | None = None, max_iterations: int | None = None,
-          reduction: Reduction | None = None, radii: np.ndarray | None = None) -> Solution:
+          reduction: Reduction | None = None, radii: np.ndarray | None = None,
+          contraction: bool = True) -> Solution:
     """Potentials and currents of ``network`` with ``top`` at ``voltage`` and ``bottom`` at 0 V.
 
     Parameters
@@ -178,6 +204,12 @@ def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
         computed (a sweep over conductances computes it once).
     radii : (n,) ndarray, optional
         Particle radii [m]; the explicit scheme's mass capacitances need them.
+    contraction : bool
+        Merge node sets joined by branches far stronger than their
+        surroundings before the solve and expand the solution back
+        (:mod:`refdem.contraction`; it changes nothing where there are none).
+        False solves the network as given, to measure what the contraction
+        does (docs/solvers.md).
 
     Returns
     -------
@@ -191,12 +223,19 @@ def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
         From :func:`refdem.network.reduce_network`.
     ConvergenceError, SingularSystemError
         If the method fails; the error's ``report`` holds what it did.
+    SolutionCheckError
+        If the solution fails the check every solution gets
+        (:mod:`refdem.check`): the maximum principle, Kirchhoff's law at the
+        free nodes, the agreement of ``I_top``, ``-I_bottom`` and ``P / dV``.
+        A :class:`ConvergenceError`; its ``check`` holds the figures.
     """
     if not isinstance(network, Network):
         raise InputError(f"network must be a refdem.Network, got {type(network).__name__}")
     voltage = _check_voltage(voltage)
     rtol = _check_rtol(rtol)
     max_iterations = _check_iterations(max_iterations)
+    if not isinstance(contraction, bool):
+        raise InputError(f"contraction must be True or False, got {contraction!r}")
     if isinstance(method, ExplicitOptions):
         options: ExplicitOptions | None = method
     elif method == "explicit":
@@ -209,13 +248,49 @@ def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
     if reduction is None:
         reduction = network.reduce(top, bottom)
     top, bottom = np.unique(top), np.unique(bottom)
-    system = condense(network, top, bottom, voltage=voltage, active=reduction.active)
-    guess = None
     if x0 is not None:
-        full = np.asarray(x0, dtype=float)
-        if full.shape != (network.n,):
-            raise InputError(f"x0 must have shape ({network.n},), got {full.shape}")
-        guess = np.nan_to_num(full[system.free], nan=0.0)
+        x0 = np.asarray(x0, dtype=float)
+        if x0.shape != (network.n,):
+            raise InputError(f"x0 must have shape ({network.n},), got {x0.shape}")
+    carrying = network.subnetwork(reduction.branches)
+    merging = contract(carrying, top, bottom, radii=radii) if contraction else None
+    if merging is None:
+        report, system, problem = _run(network, top, bottom, reduction, voltage, method, options,
+                                       rtol, x0, max_iterations, radii)
+        solved = system.expand(report.x)
+        i_top, i_bottom = problem.forms.electrode_currents(report.x)
+        pairs = network.pairs[reduction.branches]
+        drop = solved[pairs[:, 0]] - solved[pairs[:, 1]]
+        power = float(np.sum(network.conductances[reduction.branches] * drop**2))
+        refined = None
+    else:
+        merged = merging.network
+        merged_reduction = merged.reduce(merging.top, merging.bottom, prune=False)
+        report, system, _ = _run(merged, merging.top, merging.bottom, merged_reduction,
+                                 voltage, method, options, rtol, x0, max_iterations,
+                                 merging.radii)
+        refined = merging.refine(carrying, system, system.expand(report.x))
+        solved = refined.potentials
+        i_top, i_bottom, power = refined.current_top, refined.current_bottom, refined.power
+    solution = Solution(network=network, top=top, bottom=bottom, voltage=voltage,
+                        potentials=reduction.fill_potentials(solved), current_top=i_top,
+                        current_bottom=i_bottom, power=power, reduction=reduction,
+                        report=report, contraction=refined)
+    if not (np.isfinite(power) and power > 0):
+        raise SolutionCheckError(f"the {report.name} solve gave no finite positive power "
+                                 f"(P = {power!r} W)", report)
+    check = check_solution(solution, rtol=rtol)
+    require(check, solution)
+    return dataclasses.replace(solution, check=check)
+
+
+def _run(network: Network, top: np.ndarray, bottom: np.ndarray, reduction: Reduction,
+         voltage: float, method: str, options: ExplicitOptions | None, rtol: float,
+         x0: np.ndarray | None, max_iterations: int | None, radii: np.ndarray | None
+         ) -> tuple[SolverReport, LinearSystem, Problem]:
+    """Condense ``network`` and run the method on it."""
+    system = condense(network, top, bottom, voltage=voltage, active=reduction.active)
+    guess = None if x0 is None else np.nan_to_num(x0[system.free], nan=0.0)
     problem = Problem(system=system, network=network, top=top, rtol=rtol, x0=guess,
                       max_iterations=max_iterations, radii=radii)
     if system.rhs.size == 0:
@@ -227,11 +302,4 @@ def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
         report = explicit_module.run(problem, options)
     else:
         report = SOLVERS[method](problem)
-    solved = system.expand(report.x)
-    i_top, i_bottom = problem.forms.electrode_currents(report.x)
-    pairs = network.pairs[reduction.branches]
-    drop = solved[pairs[:, 0]] - solved[pairs[:, 1]]
-    power = float(np.sum(network.conductances[reduction.branches] * drop**2))
-    return Solution(network=network, top=top, bottom=bottom, voltage=voltage,
-                    potentials=reduction.fill_potentials(solved), current_top=i_top,
-                    current_bottom=i_bottom, power=power, reduction=reduction, report=report)
+    return report, system, problem

@@ -5,7 +5,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 import refdem
-from refdem.errors import ConvergenceError
+from refdem.errors import ConvergenceError, SolutionCheckError
 from refdem.explicit import ExplicitOptions, particle_capacitances, spectral_radius, time_step
 
 KAPPA = 9.8e5
@@ -69,17 +69,21 @@ def test_paper_rule_stops_early_and_records_history():
     top_node = int(np.flatnonzero(scene.reduction.active & ~np.isin(np.arange(packing.n),
                                                                      np.r_[scene.top,
                                                                            scene.bottom]))[0])
-    result = scene.effective_conductivity(
-        conductivity=KAPPA, solver=ExplicitOptions(stopping="paper", beta=2e-4, record_nodes=(top_node,)))
-    history = result.solver.history
-    n = result.solver.iterations
+    with pytest.raises(SolutionCheckError, match="I_top, -I_bottom and P/dV disagree") as caught:
+        scene.effective_conductivity(conductivity=KAPPA, solver=ExplicitOptions(
+            stopping="paper", beta=2e-4, record_nodes=(top_node,)))
+    report = caught.value.report
+    history = report.history
+    n = report.iterations
     for key in ("g_max", "residual_norm", "current_top", "current_bottom", "power"):
         assert history[key].shape == (n,)
     assert history["recorded"].shape == (n, 1)
     assert history["g_max"][-1] <= 2e-4 < np.max(history["g_max"][:-1])
-    # A small change per iteration is not a small error: the stop is far from converged.
-    assert result.conservation > 1e-3
-    assert abs(result.value / exact.value - 1) > 1e-6
+    # A small change per iteration is not a small error: the stop is far from converged,
+    # which the solution check measures (and refuses).
+    check = caught.value.check
+    assert check.agreement > 1e-3 > check.agreement_limit
+    assert abs(check.current * scene.length / (exact.voltage * scene.area) / exact.value - 1) > 1e-6
 
 
 def test_conductance_capacitance_is_damped_jacobi_and_converges():

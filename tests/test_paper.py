@@ -154,7 +154,8 @@ def test_study_explicit_rows_are_consistent(small_study):
     explicit = small_study.explicit
     paper_run = explicit.paper_rule
     assert paper_run.label == "paper rule, Gershgorin dt"
-    assert paper_run.outcome == "stopped"
+    # The rule stops far from converged; the check every solution gets refuses the result.
+    assert paper_run.outcome.startswith("stopped; refused by the solution check: I_top, -I_bottom")
     g = paper_run.history["g_max"]
     assert g[-1] <= explicit.beta < g[-2]
     # error at stop from the returned value against an independent direct solve

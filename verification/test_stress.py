@@ -10,7 +10,9 @@ Bugs found (each with a minimal case below): untyped errors from the direct solv
 a float64-singular K_uu, from Scene.effective_conductivity (ZeroDivisionError) when
 I_top rounds to 0, and from solver="explicit" without free nodes (numpy ValueError);
 CG/AMG accepting their gamma == 0 exit without their current rule; kappa_eff silently
-inaccurate (up to 47 %) at branch contrast 1e-12..1e12.
+inaccurate (up to 47 %) at branch contrast 1e-12..1e12 (issue 10: refdem.solve now contracts
+node sets joined by far stronger branches and checks every solution; the raw solvers keep
+the limitation, shown beside it).
 """
 
 from __future__ import annotations
@@ -20,11 +22,23 @@ from functools import partial
 
 import numpy as np
 import pytest
-from prop_networks import build, condensed, dense_current, mpmath_currents, random_network
+from prop_networks import (
+    Circuit,
+    build,
+    condensed,
+    dense_current,
+    mpmath_currents,
+    random_network,
+)
 from stress_cases import R, box_for, chain, classify, cubic_block, series_current
 
 import refdem
-from refdem.errors import CoincidentCentresError, ConvergenceError, RefdemError
+from refdem.errors import (
+    CoincidentCentresError,
+    ConvergenceError,
+    RefdemError,
+    SolutionCheckError,
+)
 from refdem.experiment import BULK_CONDUCTIVITY
 from refdem.explicit import solve_explicit, spectral_radius, time_step
 from refdem.network import condense
@@ -78,11 +92,10 @@ CONTRAST_SEEDS = range(20)
 #: 1e-6 is achievable at any contrast.
 CONTRAST_RIGHT = 1e-6
 
-CONTRAST_LIMIT = (
-    "known limitation: at a branch contrast of 1e24 (1e-12..1e12 S) the direct solvers "
-    "return kappa_eff wrong (a few 1e-6 to ~8 %) for 1-2 of 20 random networks without an "
-    "error: K_uu is then singular to float64 round-off in places; CG and AMG give the right "
-    "answer or ConvergenceError.  At 1e16 every solver is right or raises a typed error.")
+#: Solvers through refdem.solve (contraction and the solution check); "explicit" is the
+#: scheme with C = K_ii (damped Jacobi) and a budget of 1000 iterations, as below.
+SOLVE_METHODS = ("auto", "direct-cholmod", "direct-superlu", "cg", "amg", "explicit")
+RAW_LIMIT = 16  # raw solvers (no contraction, no check) are right or typed up to 1e16 only
 
 
 def _power_current(problem, x):
@@ -115,68 +128,82 @@ def _run_dense(problem):
     return _currents(problem, dense_current(problem)[0])
 
 
-@pytest.mark.parametrize("decades", [
-    0, 4, 8,
-    16,
-    pytest.param(24, marks=pytest.mark.xfail(strict=True, reason=CONTRAST_LIMIT)),
-])
+def _run_solve(circuit, method):
+    """refdem.solve as every entry point calls it: contraction, the method, the check."""
+    if method == "explicit":
+        method = refdem.ExplicitOptions(capacitance="conductance", max_iterations=1000)
+    solution = refdem.solve(circuit.network, circuit.top, circuit.bottom, voltage=1.0,
+                            method=method, rtol=1e-8, radii=np.ones(circuit.network.n))
+    return (solution.current_top, solution.current_bottom, 0.0, solution.current)
+
+
+@pytest.mark.parametrize("decades", [0, 4, 8, 16, 24, 32])
 def test_conductance_contrast(report, decades):
-    """Each solver on random networks whose conductances span ``decades`` decades."""
+    """Each solver on random networks whose conductances span ``decades`` decades.
+
+    Through refdem.solve (contraction of strong node sets, the check of every solution)
+    each solver must be right or raise a typed error at every contrast; the raw solvers
+    on the condensed system (neither) only up to 1e16.
+    """
     label = f"contrast 1e{-decades // 2}..1e{decades // 2} S"
-    outcomes = {m: [] for m in (*METHODS, "explicit", "numpy dense (float64)")}
+    raw = {m: [] for m in (*METHODS, "explicit", "numpy dense (float64)")}
+    solved = {m: [] for m in SOLVE_METHODS}
     for seed in CONTRAST_SEEDS:
         n = int(np.random.default_rng(seed).integers(5, 41))
         circuit = random_network(seed, n, decades=float(decades))
         top_ref, bottom_ref, _ = mpmath_currents(circuit, 1.0, dps=60)
         reference = 0.5 * (top_ref - bottom_ref)
-        # Every solver on the same condensed system (iterative ones at rtol 1e-8).
+        # Every raw solver on the same condensed system (iterative ones at rtol 1e-8).
         problem = build(circuit, 1.0, rtol=1e-8)
 
         for method in METHODS:
-            outcomes[method].append(classify(method, partial(_run_method, problem, method),
-                                             reference, CONTRAST_RIGHT))
+            raw[method].append(classify(method, partial(_run_method, problem, method),
+                                        reference, CONTRAST_RIGHT))
         if problem.system.rhs.size:
-            # (Without free nodes the explicit scheme hits a separate bug,
-            # test_no_free_node_every_solver.)
-            outcomes["explicit"].append(classify("explicit", partial(_run_explicit, problem),
-                                                 reference, CONTRAST_RIGHT))
-        outcomes["numpy dense (float64)"].append(classify(
+            raw["explicit"].append(classify("explicit", partial(_run_explicit, problem),
+                                            reference, CONTRAST_RIGHT))
+        raw["numpy dense (float64)"].append(classify(
             "numpy dense", partial(_run_dense, problem), reference, CONTRAST_RIGHT))
+        for method in SOLVE_METHODS:
+            solved[method].append(classify(method, partial(_run_solve, circuit, method),
+                                           reference, CONTRAST_RIGHT))
     rows, failures = [], []
-    for method, results in outcomes.items():
-        kinds = {kind: sum(o.kind == kind for o in results)
-                 for kind in ("right", "typed", "wrong", "untyped")}
-        returned = [o for o in results if o.kind in ("right", "wrong")]
-        worst = max((o.error for o in returned), default=0.0)
-        rows.append([label, method, kinds["right"], kinds["typed"], kinds["wrong"],
-                     kinds["untyped"], worst,
-                     max((o.conservation for o in returned), default=float("nan")),
-                     max((o.residual for o in returned), default=float("nan")),
-                     next((o.message[:90] for o in results if o.message), "")])
-        if method.startswith("numpy"):
-            continue  # the float64 dense solve is shown for comparison, not asserted
-        ok = report.bound(CHECK, f"{label}: {method}, results neither right nor typed error",
-                          kinds["wrong"] + kinds["untyped"], 0,
-                          note=f"{len(results)} networks of 5-40 nodes vs mpmath (60 digits); "
-                          f"worst returned rel. error of I {worst:.2e}")
-        if not ok:
-            failures.append(f"{method}: {kinds}, worst error {worst:.2e}, "
-                            + "; ".join(o.message[:80] for o in results if o.kind == "untyped"))
+    for kind_of_run, outcomes in (("refdem.solve", solved), ("raw", raw)):
+        for method, results in outcomes.items():
+            kinds = {kind: sum(o.kind == kind for o in results)
+                     for kind in ("right", "typed", "wrong", "untyped")}
+            returned = [o for o in results if o.kind in ("right", "wrong")]
+            worst = max((o.error for o in returned), default=0.0)
+            rows.append([label, f"{method} ({kind_of_run})", kinds["right"], kinds["typed"],
+                         kinds["wrong"], kinds["untyped"], worst,
+                         max((o.conservation for o in returned), default=float("nan")),
+                         next((o.message[:90] for o in results if o.message), "")])
+            if method.startswith("numpy") or (kind_of_run == "raw" and decades > RAW_LIMIT):
+                continue  # shown for comparison, not asserted
+            ok = report.bound(CHECK, f"{label}: {method} ({kind_of_run}), results neither right "
+                              "nor typed error", kinds["wrong"] + kinds["untyped"], 0,
+                              note=f"{len(results)} networks of 5-40 nodes vs mpmath (60 "
+                              f"digits); worst returned rel. error of I {worst:.2e}")
+            if not ok:
+                failures.append(f"{method} ({kind_of_run}): {kinds}, worst error {worst:.2e}, "
+                                + "; ".join(o.message[:80] for o in results
+                                            if o.kind == "untyped"))
     header = ["case", "solver", "right", "typed error", "wrong", "untyped error",
-              "worst rel. error of I", "worst |I_top+I_bottom|/I", "worst ||r||/||I_res||",
-              "first error message"]
+              "worst rel. error of I", "worst |I_top+I_bottom|/I", "first error message"]
     table = report.tables.get("Stress: conductance contrast (random networks vs mpmath)")
     previous = table[1] if table else []
     report.table("Stress: conductance contrast (random networks vs mpmath)", header,
                  previous + rows)
     if decades == 0:
         report.note(CHECK, "**conductance contrast**: random networks of 5-40 nodes (20 seeds "
-                    "per contrast) with log-uniform branch conductances; every solver's mean "
-                    "current against a 60-digit mpmath solve of the full Laplacian; 'right' = "
-                    f"within {CONTRAST_RIGHT:g}.  The table also shows a float64 LAPACK solve "
-                    "of the same condensed system, which degrades the same way (the "
-                    "limitation is in evaluating the currents from potentials near V_top, "
-                    "not in the sparse solvers).")
+                    "per contrast) with log-uniform branch conductances; every solver's current "
+                    "against a 60-digit mpmath solve of the full Laplacian; 'right' = within "
+                    f"{CONTRAST_RIGHT:g}.  'refdem.solve' rows: as every entry point solves "
+                    "(node sets joined by far stronger branches contracted, every solution "
+                    "checked); 'raw' rows: the solver on the condensed system alone, and a "
+                    "float64 LAPACK solve of it, which degrade the same way beyond 1e16 (the "
+                    "limitation is in evaluating the currents from potentials near V_top, not "
+                    "in the sparse solvers).")
     assert not failures, failures
 
 
@@ -186,22 +213,27 @@ def test_contrast_minimal_chains(report):
     ``top -1e12- a -1e-12- b -1e12- bottom``: V_a = V (1 - 1e-24) rounds to V, so
     I_top = 1e12 (V - V_a) is 0 while I_bottom = -1e-12 V is exact.  And
     ``top -1e-12- a -1e12- b -1e-12- bottom``: K_uu = [[1e12, -1e12], [-1e12, 1e12]] in
-    float64 (the 1e-12 is absorbed), singular.  The network-level answers are recorded;
-    the pipeline consequences are the xfails below.
+    float64 (the 1e-12 is absorbed), singular.  Without contraction the first is refused
+    by the solution check and CG cannot converge on the second; with it (a joins the
+    top electrode and b the bottom one in the first, a and b merge in the second) both
+    are exact for every solver.
     """
     pairs = np.array([[0, 1], [1, 2], [2, 3]])
     strong_weak = refdem.Network(pairs, np.array([1e12, 1e-12, 1e12]), 4)
-    solution = refdem.solve(strong_weak, [0], [3], voltage=1.0, method="direct")
-    i_top, i_bottom = solution.current_top, solution.current_bottom
-    exact = 1.0 / (2e-12 + 1e12)
-    assert report.compare(CHECK, "chain 1e12/1e-12/1e12: I_bottom (exact)", -i_bottom, exact,
-                          rtol=1e-12)
-    report.note(CHECK, f"**chain 1e12/1e-12/1e12**: I_top = {i_top!r} A against the exact "
-                f"{exact:.6e} A (V_a = V (1 - 1e-24) rounds to V); I_bottom is exact.")
+    with pytest.raises(SolutionCheckError, match="disagree by 1 "):
+        refdem.solve(strong_weak, [0], [3], voltage=1.0, method="direct", contraction=False)
     weak_strong = refdem.Network(pairs, np.array([1e-12, 1e12, 1e-12]), 4)
     for method in ("cg", "amg"):
         with pytest.raises(ConvergenceError, match="did not meet rtol"):
-            refdem.solve(weak_strong, [0], [3], voltage=1.0, method=method)
+            refdem.solve(weak_strong, [0], [3], voltage=1.0, method=method, contraction=False)
+    for name, network, exact in (("1e12/1e-12/1e12", strong_weak, 1.0 / (2e-12 + 1e12)),
+                                 ("1e-12/1e12/1e-12", weak_strong, 1.0 / (2e12 + 1e-12))):
+        for method in SOLVE_METHODS:
+            solution = _run_solve(Circuit(network, np.array([0]), np.array([3])), method)
+            assert report.compare(CHECK, f"chain {name}, {method} (contracted): I_top",
+                                  solution[0], exact, rtol=1e-12)
+            assert report.compare(CHECK, f"chain {name}, {method} (contracted): -I_bottom",
+                                  -solution[1], exact, rtol=1e-12)
 
 
 PAIRS4 = np.array([[0, 1], [1, 2], [2, 3]])

@@ -1,0 +1,228 @@
+r"""What every solution must satisfy, checked after every solve (issue 10).
+
+:func:`refdem.solve` calls :func:`check_solution` on every solution, whatever
+the method or entry point, and raises :class:`~refdem.errors.SolutionCheckError`
+when a figure exceeds its limit; the figures are kept as
+:attr:`refdem.Solution.check`.  The check costs one pass over the branches
+(the node currents, a sparse mat-vec) and uses only the solution's public
+data, so it is independent of the solver's own bookkeeping.
+
+Notation: ``I = P / dV`` the current refdem reports, ``r_i`` the net current
+leaving free node ``i`` (Kirchhoff's residual), ``D_i`` the sum of the
+conductances at node ``i`` and
+
+.. math:: \rho_i = \sum_{j} K_{ij} (|V_i| + |V_j|)
+
+the size of the terms of node ``i``'s current balance (for a merged branch,
+:mod:`refdem.contraction`, twice the magnitude of its current), so that
+``eps rho_i`` is the round-off of evaluating ``r_i``.
+
+The figures (all relative, [-]):
+
+``excursion``
+    How far a potential lies outside ``[min(0, dV), max(0, dV)]`` (the
+    maximum principle), over ``|dV|``.
+``kirchhoff``
+    ``max |r_i| / |I|`` over the free nodes.
+``agreement``
+    The largest difference between ``I`` and the electrode currents
+    ``I_top`` and ``-I_bottom``, as the solver reported them and as summed
+    again from the node currents, over ``|I|``.
+``roundoff``
+    ``B = eps sum_i rho_i / |I|``.  Why this is what a direct solve can
+    promise: ``I_top(x) - I_top* = sum_i u_i r_i`` exactly, where ``u`` (the
+    potentials with the top electrode at 1 and the bottom one at 0) lies in
+    [0, 1] by the maximum principle, and likewise for ``I_bottom``; so each
+    electrode current is within ``sum_i |r_i|`` of the exact current.  A
+    backward-stable solve leaves ``|r_i|`` at the round-off of its balance,
+    a few ``eps rho_i``, hence electrode currents within a few ``B``.
+
+The limits:
+
+- ``agreement <= max(rtol, min(AGREEMENT_ROUNDOFF * B, AGREEMENT_CAP))`` for
+  every method: the accuracy asked for, or what round-off can explain, but
+  never more than ``AGREEMENT_CAP``.  The iterative methods stop on this
+  agreement (``rtol``); a direct solve claims round-off.
+- ``kirchhoff <= KIRCHHOFF_ROUNDOFF * eps * max_i rho_i / |I|`` for the
+  direct solvers (backward stability), plus
+  ``KIRCHHOFF_SAFETY * sqrt(rtol * max_i D_i * |dV| / |I|)`` for the
+  iterative ones: ``|r_i| = |(K e)_i| <= sqrt(D_i) ||e||_K`` (Cauchy-Schwarz
+  in the energy inner product) and their rule bounds ``||e||_K^2 <= rtol P``.
+- ``excursion <= EXCURSION_ROUNDOFF * B`` (plus ``sqrt(rtol)`` for the
+  iterative methods, the potential error an energy error ``rtol P`` allows
+  at a node whose resistance to the electrodes is about the network's), and
+  at least ``EXCURSION_FLOOR``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .errors import SolutionCheckError
+
+if TYPE_CHECKING:
+    from .solution import Solution
+
+__all__ = ["SolutionCheck", "check_solution", "AGREEMENT_ROUNDOFF", "AGREEMENT_CAP",
+           "KIRCHHOFF_ROUNDOFF", "KIRCHHOFF_SAFETY", "EXCURSION_ROUNDOFF", "EXCURSION_FLOOR"]
+
+EPS = float(np.finfo(float).eps)
+#: Factor on the round-off bound B for the current agreement: two electrode
+#: currents, each within a few B of the exact one [-].
+AGREEMENT_ROUNDOFF = 16.0
+#: No solution whose currents disagree by more than this is returned, whatever
+#: round-off could explain: beyond it the 7 printed digits may be wrong [-].
+AGREEMENT_CAP = 1e-8
+#: Factor on eps * max rho_i for Kirchhoff's residual of a direct solve: one
+#: step of iterative refinement leaves it at a few eps rho_i (measured <= 1) [-].
+KIRCHHOFF_ROUNDOFF = 64.0
+#: Factor on the energy bound of the iterative methods, whose energy error is an estimate [-].
+KIRCHHOFF_SAFETY = 10.0
+#: Factor on B for the maximum principle of a direct solve [-].
+EXCURSION_ROUNDOFF = 16.0
+#: Smallest excursion limit: potentials near dV are rounded to eps |dV| [-].
+EXCURSION_FLOOR = 64 * EPS
+
+#: Methods whose stopping rule is the energy and current rule of rtol.
+_ITERATIVE = ("cg", "amg", "cg+amg", "explicit")
+
+
+@dataclasses.dataclass(frozen=True)
+class SolutionCheck:
+    """The figures of :func:`check_solution` and their limits (module docstring), all [-].
+
+    Attributes
+    ----------
+    current : float
+        ``I = P / dV``, the current the others are compared with [A].
+    excursion, kirchhoff, agreement : float
+        Maximum-principle excursion over ``|dV|``, largest Kirchhoff residual
+        over ``|I|``, largest disagreement of the currents over ``|I|``.
+    excursion_limit, kirchhoff_limit, agreement_limit : float
+        Their limits.
+    roundoff : float
+        The round-off bound B of the electrode currents.
+    basis : str
+        What the limits rest on, e.g. "round-off (direct-cholmod)" or "rtol 1e-10 (cg)".
+    """
+
+    current: float
+    excursion: float
+    kirchhoff: float
+    agreement: float
+    excursion_limit: float
+    kirchhoff_limit: float
+    agreement_limit: float
+    roundoff: float
+    basis: str
+
+    @property
+    def violations(self) -> tuple[str, ...]:
+        """One phrase per figure above its limit (empty when the check passes)."""
+        found = []
+        if not self.excursion <= self.excursion_limit:
+            found.append(f"a potential lies {self.excursion:.2g} dV outside the electrode "
+                         f"potentials (maximum principle; limit {self.excursion_limit:.2g})")
+        if not self.kirchhoff <= self.kirchhoff_limit:
+            found.append(f"Kirchhoff's law fails by {self.kirchhoff:.2g} I at a free node "
+                         f"(limit {self.kirchhoff_limit:.2g})")
+        if not self.agreement <= self.agreement_limit:
+            found.append(f"I_top, -I_bottom and P/dV disagree by {self.agreement:.2g} "
+                         f"(limit {self.agreement_limit:.2g})")
+        return tuple(found)
+
+    @property
+    def passed(self) -> bool:
+        """Whether every figure is within its limit."""
+        return not self.violations
+
+    def __str__(self) -> str:
+        return (f"currents agree to {self.agreement:.1e} (limit {self.agreement_limit:.1e}), "
+                f"Kirchhoff {self.kirchhoff:.1e} I (limit {self.kirchhoff_limit:.1e}), "
+                f"maximum principle {self.excursion:.1e} dV (limit {self.excursion_limit:.1e}); "
+                f"{self.basis}")
+
+
+def check_solution(solution: Solution, *, rtol: float) -> SolutionCheck:
+    """Measure what ``solution`` must satisfy (module docstring).
+
+    Parameters
+    ----------
+    solution : Solution
+        A solved network.
+    rtol : float
+        The accuracy asked for [-].
+
+    Returns
+    -------
+    SolutionCheck
+        Whether or not it passes; :func:`refdem.solve` raises on a failure.
+    """
+    network = solution.network
+    n = network.n
+    i, j = network.pairs[:, 0], network.pairs[:, 1]
+    active = solution.active_branches
+    k = np.where(active, network.conductances, 0.0)
+    v = np.nan_to_num(solution.potentials, nan=0.0)
+    flow = solution.branch_currents()
+    net = np.bincount(i, weights=flow, minlength=n) - np.bincount(j, weights=flow, minlength=n)
+    scale = k * (np.abs(v[i]) + np.abs(v[j]))
+    if solution.contraction is not None:
+        inner = solution.reduction.branches[solution.contraction.contraction.merged]
+        scale[inner] = 2.0 * np.abs(flow[inner])
+    rho = np.bincount(i, weights=scale, minlength=n) + np.bincount(j, weights=scale, minlength=n)
+    degree = np.bincount(i, weights=k, minlength=n) + np.bincount(j, weights=k, minlength=n)
+    free = solution.reduction.active.copy()
+    free[solution.top] = False
+    free[solution.bottom] = False
+    voltage = solution.voltage
+    current = abs(solution.power / voltage)
+    name = solution.report.name
+    iterative = name in _ITERATIVE
+    if not current > 0:
+        nan = math.nan
+        return SolutionCheck(nan, nan, nan, nan, nan, nan, nan, nan, f"no current ({name})")
+    roundoff = EPS * float(np.sum(rho[solution.reduction.active])) / current
+    low, high = min(0.0, voltage), max(0.0, voltage)
+    carrying = v[solution.reduction.active]
+    excursion = max(0.0, float(np.max(low - carrying, initial=0.0)),
+                    float(np.max(carrying - high, initial=0.0))) / abs(voltage)
+    kirchhoff = float(np.max(np.abs(net[free]), initial=0.0)) / current
+    signed = solution.power / voltage
+    measured = (solution.current_top, -solution.current_bottom, float(np.sum(net[solution.top])),
+                -float(np.sum(net[solution.bottom])))
+    agreement = max(abs(value - signed) for value in measured) / current
+    kirchhoff_limit = KIRCHHOFF_ROUNDOFF * EPS * float(np.max(rho[free], initial=0.0)) / current
+    excursion_limit = max(EXCURSION_FLOOR, EXCURSION_ROUNDOFF * roundoff)
+    if iterative:
+        kirchhoff_limit += KIRCHHOFF_SAFETY * math.sqrt(
+            rtol * float(np.max(degree[free], initial=0.0)) * abs(voltage) / current)
+        excursion_limit += math.sqrt(rtol)
+        basis = f"rtol {rtol:g} ({name})"
+    else:
+        basis = f"round-off ({name})"
+    agreement_limit = min(AGREEMENT_ROUNDOFF * roundoff, AGREEMENT_CAP)
+    if iterative:
+        agreement_limit += rtol
+    return SolutionCheck(current=signed, excursion=excursion, kirchhoff=kirchhoff,
+                         agreement=agreement,
+                         excursion_limit=excursion_limit, kirchhoff_limit=kirchhoff_limit,
+                         agreement_limit=agreement_limit, roundoff=roundoff, basis=basis)
+
+
+def require(check: SolutionCheck, solution: Solution) -> None:
+    """Raise :class:`SolutionCheckError` naming what failed and by how much."""
+    problems = check.violations
+    if problems:
+        hint = ""
+        if solution.report.name == "explicit":
+            hint = "; the explicit scheme stopped short (its 'paper' rule does)"
+        elif solution.report.name in _ITERATIVE:
+            hint = "; lower rtol or use solver='direct'"
+        raise SolutionCheckError(
+            f"the {solution.report.name} solution fails its check: " + "; ".join(problems)
+            + hint, check=check, report=solution.report)
