@@ -1,7 +1,13 @@
 """Command-line interface: ``refdem conductivity``, ``export``, ``generate`` and ``paper``.
 
-Errors in the input are reported on stderr as ``refdem: error: ...`` with
-exit status 2; nothing the user has is overwritten unless ``--overwrite``.
+Errors are reported on stderr as one line ``refdem: error: ...`` with exit
+status 2 (argparse's own usage errors also exit with 2); warnings (a result
+above a physical bound, lengths that look like a unit mistake, dropped
+particles) as ``refdem: warning: ...`` lines, and in the ``warnings`` list of
+``--json``.  Nothing the user has is overwritten unless ``--overwrite``, and
+the inputs are only read.  A closed stdout (``refdem ... | head``) ends the
+run quietly with status 141, Ctrl-C with 130.  Every length on the command
+line is in the file's unit (``--length-unit``); the JSON holds SI values.
 """
 
 from __future__ import annotations
@@ -9,7 +15,9 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import math
 import os
+import re
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -21,15 +29,43 @@ from . import io as refdem_io
 from .conductance import GrainBoundary
 from .effective import Effective
 from .electrodes import layers
-from .errors import RefdemError
+from .errors import DomainError, InputError, RefdemError
 from .experiment import BULK_CONDUCTIVITY
 from .packing import Box, Cylinder, Packing
-from .scene import prepare
+from .scene import outside_domain, prepare
 from .solution import DEFAULT_VOLTAGE, method_names
 
 __all__ = ["main", "build_parser"]
 
 _AXES = {"x": 0, "y": 1, "z": 2}
+
+#: A negative number as the command line writes one (``-3.5e-5``, ``-.5``, ``-2``):
+#: argparse's own pattern knows no exponent, so it took ``-3.5e-5`` for an option.
+_NEGATIVE_NUMBER = re.compile(r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
+_INTEGER = re.compile(r"^[+-]?\d+$")
+
+
+def _number(text: str) -> float:
+    """An argparse ``type``: a finite plain decimal, read as files are (:func:`refdem.io.parse_decimal`)."""
+    try:
+        value = refdem_io.parse_decimal(text)
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def _integer(text: str) -> int:
+    """An argparse ``type``: an integer in plain digits (no ``1_0``, no ``1e3``)."""
+    if not _INTEGER.match(text.strip()):
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer")
+    return int(text)
+
+
+def _warn(lines: Sequence[str]) -> None:
+    for line in lines:
+        print(f"refdem: warning: {line}", file=sys.stderr)
 
 
 def _add_packing_options(parser: argparse.ArgumentParser) -> None:
@@ -38,54 +74,60 @@ def _add_packing_options(parser: argparse.ArgumentParser) -> None:
                              ".npz); default: the bundled demo packing")
     parser.add_argument("--format", default=None, help="file format if the extension is not enough")
     parser.add_argument("--length-unit", default="m",
-                        help="unit of lengths in the file and in --cylinder/--box/"
-                             "--electrode-layer: m, mm, um, nm or metres per unit (default m)")
-    parser.add_argument("--timestep", type=int, default=None,
-                        help="LAMMPS/LIGGGHTS dump: the frame with this timestep (default: last)")
+                        help="unit of every length in the file and on this command line "
+                             "(--cylinder, --box, --electrode-layer, --grain-boundary): m, mm, "
+                             "um, nm or metres per unit (default m)")
+    frames = parser.add_mutually_exclusive_group()
+    frames.add_argument("--timestep", type=_integer, default=None,
+                        help="LAMMPS/LIGGGHTS dump: the frame with this ITEM: TIMESTEP. A dump "
+                             "with several frames needs --timestep or --frame (refused "
+                             "otherwise, listing its timesteps)")
+    frames.add_argument("--frame", type=_integer, default=None, metavar="INDEX",
+                        help="LAMMPS/LIGGGHTS dump: the frame at this position, 0 the first, "
+                             "-1 the last")
     domain = parser.add_mutually_exclusive_group()
-    domain.add_argument("--cylinder", nargs=3, type=float, metavar=("RADIUS", "ZMIN", "ZMAX"),
+    domain.add_argument("--cylinder", nargs=3, type=_number, metavar=("RADIUS", "ZMIN", "ZMAX"),
                         help="domain: cylinder along z centred on x = y = 0")
-    domain.add_argument("--box", nargs=6, type=float,
+    domain.add_argument("--box", nargs=6, type=_number,
                         metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"), help="domain: a box")
+    parser.add_argument("--clip", action="store_true",
+                        help="drop the particles that lie entirely outside the domain (and say "
+                             "how many); without it such a packing is refused. Particles that "
+                             "cross the domain's surface are kept")
     physics = parser.add_argument_group("model")
-    physics.add_argument("--conductivity", type=float, default=BULK_CONDUCTIVITY,
+    physics.add_argument("--conductivity", type=_number, default=BULK_CONDUCTIVITY,
                          help="bulk conductivity [S/m] (default: NiAl, 9.8e5)")
     physics.add_argument("--neck", choices=["constant_volume", "coble"], default="constant_volume")
     physics.add_argument("--no-correction", action="store_true",
                          help="skip the grain-boundary-fraction correction")
-    physics.add_argument("--grain-boundary", nargs=2, type=float,
+    physics.add_argument("--grain-boundary", nargs=2, type=_number,
                          metavar=("THICKNESS", "FACTOR"),
-                         help="grain-boundary layer: thickness [m] and conductivity factor [-]")
+                         help="grain-boundary layer: thickness in the file's length unit "
+                              "(--length-unit; refused if thicker than the smallest particle "
+                              "radius) and conductivity factor [-]")
     physics.add_argument("--particle-law", choices=["hemisphere", "constriction", "fem"],
                          help="particle law: Eq. 19 (1.08), 4 kappa a, or the FEM table",
                          default="hemisphere")
     physics.add_argument("--axis", choices=sorted(_AXES), default="z")
-    physics.add_argument("--voltage", type=float, default=DEFAULT_VOLTAGE,
+    physics.add_argument("--voltage", type=_number, default=DEFAULT_VOLTAGE,
                          help="top electrode potential [V] (default 3.5e-5)")
-    physics.add_argument("--electrode-layer", type=float, default=None, metavar="THICKNESS",
+    physics.add_argument("--electrode-layer", type=_number, default=None, metavar="THICKNESS",
                          help="electrodes: particles within THICKNESS (file units) of the "
                               "planes (default: particles touching the planes)")
     solving = parser.add_argument_group("solver")
     solving.add_argument("--solver", default="auto",
                          choices=list(method_names()))
-    solving.add_argument("--rtol", type=float, default=1e-10,
+    solving.add_argument("--rtol", type=_number, default=1e-10,
                          help="target relative accuracy of kappa_eff (iterative solvers)")
 
 
-def _unit(text: str) -> float:
-    return refdem_io.length_unit_factor(_number_or_text(text))
-
-
-def _number_or_text(text: str) -> float | str:
-    try:
-        return float(text)
-    except ValueError:
-        return text
-
-
-def _load(args: argparse.Namespace) -> Packing:
-    unit = _unit(args.length_unit)
+def _load(args: argparse.Namespace) -> tuple[Packing, list[str], dict[str, Any]]:
+    """The packing the options describe, its warnings and what JSON should say about it."""
+    unit = refdem_io.length_unit_factor(args.length_unit)
     if args.file is None:
+        if args.timestep is not None or args.frame is not None:
+            raise InputError("--timestep and --frame select a frame of a LAMMPS/LIGGGHTS dump; "
+                             "give the dump file")
         from .data import demo_packing
 
         packing = demo_packing()
@@ -93,44 +135,81 @@ def _load(args: argparse.Namespace) -> Packing:
         options = {}
         if args.timestep is not None:
             options["timestep"] = args.timestep
+        if args.frame is not None:
+            options["frame"] = args.frame
         packing = refdem_io.read_packing(args.file, format=args.format,
-                                         length_unit=_number_or_text(args.length_unit),
-                                         **options)
+                                         length_unit=args.length_unit, **options)
     if args.cylinder is not None:
         radius, z_min, z_max = (value * unit for value in args.cylinder)
         packing = packing.with_domain(Cylinder(radius, z_min, z_max))
     elif args.box is not None:
         corners = np.array(args.box) * unit
         packing = packing.with_domain(Box(corners[:3], corners[3:]))
-    return packing
+    warnings: list[str] = []
+    facts: dict[str, Any] = {"length_unit": args.length_unit, "length_unit_factor": unit,
+                             "n_outside_domain": 0}
+    outside = outside_domain(packing)
+    if outside.any():
+        count = int(outside.sum())
+        where = ("the file's domain" if args.cylinder is None and args.box is None
+                 else "--cylinder" if args.cylinder is not None else "--box")
+        if not args.clip:
+            first = int(np.flatnonzero(outside)[0])
+            raise DomainError(
+                f"{count} of {packing.n} particles lie entirely outside the domain ({where}; first: "
+                f"particle {first} at {np.array2string(packing.centers[first] / unit, precision=6)} "
+                f"{args.length_unit}): they would conduct while the cross-section leaves them "
+                "out; give a domain that holds them, or --clip to drop them")
+        if count == packing.n:
+            raise DomainError(f"no particle reaches into the domain ({where})")
+        warnings.append(f"--clip: dropped {count} of {packing.n} particles that lie entirely "
+                        f"outside the domain ({where})")
+        packing = packing.subset(~outside)
+        facts["n_outside_domain"] = count
+    warnings += refdem_io.plausibility_warnings(packing)
+    return packing, warnings, facts
 
 
-def _solve(args: argparse.Namespace, packing: Packing) -> Effective:
+def _solve(args: argparse.Namespace, packing: Packing, facts: dict[str, Any]) -> Effective:
     axis = _AXES[args.axis]
+    unit = facts["length_unit_factor"]
     electrodes = None
     if args.electrode_layer is not None:
-        electrodes = layers(packing, thickness=args.electrode_layer * _unit(args.length_unit),
-                            axis=axis)
-    scene = prepare(packing, neck=args.neck, correction=not args.no_correction, axis=axis,
-                    electrodes=electrodes)
+        electrodes = layers(packing, thickness=args.electrode_layer * unit, axis=axis)
     layer = None
+    facts["grain_boundary"] = None
     if args.grain_boundary is not None:
         thickness, factor = args.grain_boundary
-        layer = GrainBoundary(thickness=thickness, factor=factor)
+        layer = GrainBoundary(thickness=thickness * unit, factor=factor)
+        smallest = float(np.min(packing.radii))
+        if layer.thickness > smallest:
+            raise InputError(f"--grain-boundary thickness {thickness:g} {args.length_unit} "
+                             f"(= {layer.thickness:.4g} m) is larger than the smallest particle "
+                             f"radius {smallest / unit:.4g} {args.length_unit}; it is in the "
+                             "file's unit (--length-unit)")
+        facts["grain_boundary"] = {"thickness": layer.thickness, "factor": layer.factor,
+                                   "thickness_unit": "m (given in the file's unit, "
+                                                     "--length-unit)"}
+    scene = prepare(packing, neck=args.neck, correction=not args.no_correction, axis=axis,
+                    electrodes=electrodes)
     return scene.effective_conductivity(conductivity=args.conductivity, grain_boundary=layer,
                                         particle_law=args.particle_law, voltage=args.voltage,
                                         solver=args.solver, rtol=args.rtol)
 
 
 def _conductivity(args: argparse.Namespace) -> int:
-    packing = _load(args)
-    result = _solve(args, packing)
+    packing, warnings, facts = _load(args)
+    result = _solve(args, packing, facts)
+    warnings += result.warnings
+    _warn(warnings)
+    source = str(packing.metadata.get("source", "bundled demo packing"))
     if args.json:
-        facts = result.summary()
-        facts["source"] = str(packing.metadata.get("source", "bundled demo packing"))
-        print(json.dumps(facts, indent=2, sort_keys=True))
+        summary = result.summary()
+        summary.update(facts, source=source, warnings=warnings,
+                       units="SI: lengths [m], areas [m^2], conductivities [S/m], currents [A], "
+                             "potentials [V], times [s]")
+        print(json.dumps(summary, indent=2, sort_keys=True))
     else:
-        source = packing.metadata.get("source", "bundled demo packing")
         print(f"refdem {__version__}: {source}")
         print(result)
     return 0
@@ -138,33 +217,46 @@ def _conductivity(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     if args.vtu is None and args.spice is None:
-        raise RefdemError("nothing to export: give --vtu FILE and/or --spice FILE")
-    packing = _load(args)
-    result = _solve(args, packing)
+        raise InputError("nothing to export: give --vtu FILE and/or --spice FILE")
+    inputs = [args.file] if args.file is not None else []
+    targets = [path for path in (args.vtu, args.spice) if path is not None]
+    # Refused targets cost nothing: checked before the packing is read.
+    refdem_io.check_output_targets(targets, overwrite=args.overwrite, inputs=inputs)
+    packing, warnings, facts = _load(args)
+    result = _solve(args, packing, facts)
+    warnings += result.warnings
     scene = result.scene
+    outputs = []
     if args.vtu is not None:
-        refdem_io.write_vtu(
-            args.vtu, packing,
-            point_data={"potential": result.potentials,
-                        "current": result.particle_currents(),
-                        "joule_power": result.joule_power(),
-                        "coordination": scene.contacts.coordination().astype(float),
-                        "correction_alpha": np.asarray(scene.necks.alpha)},
-            contacts=scene.contacts.pairs,
-            contact_data={"neck_radius": np.asarray(scene.necks.neck_radii),
-                          "conductance": np.asarray(result.conductances),
-                          "current": result.branch_currents(),
-                          "capped": scene.necks.capped.astype(float)},
-            overwrite=args.overwrite)
-        print(f"wrote {args.vtu}")
+        def vtu(temporary: str) -> None:
+            refdem_io.write_vtu(
+                temporary, packing,
+                point_data={"potential": result.potentials,
+                            "current": result.particle_currents(),
+                            "joule_power": result.joule_power(),
+                            "coordination": scene.contacts.coordination().astype(float),
+                            "correction_alpha": np.asarray(scene.necks.alpha)},
+                contacts=scene.contacts.pairs,
+                contact_data={"neck_radius": np.asarray(scene.necks.neck_radii),
+                              "conductance": np.asarray(result.conductances),
+                              "current": result.branch_currents(),
+                              "capped": scene.necks.capped.astype(float)},
+                overwrite=True)
+        outputs.append((args.vtu, vtu))
     if args.spice is not None:
-        keep = scene.active_contacts
-        active = scene.reduction.active
-        refdem_io.write_spice(args.spice, scene.contacts.pairs[keep], result.conductances[keep],
-                              top=scene.top[active[scene.top]],
-                              bottom=scene.bottom[active[scene.bottom]],
-                              voltage=result.voltage, overwrite=args.overwrite)
-        print(f"wrote {args.spice}")
+        def spice(temporary: str) -> None:
+            keep = scene.active_contacts
+            active = scene.reduction.active
+            refdem_io.write_spice(temporary, scene.contacts.pairs[keep],
+                                  result.conductances[keep], top=scene.top[active[scene.top]],
+                                  bottom=scene.bottom[active[scene.bottom]],
+                                  voltage=result.voltage, overwrite=True)
+        outputs.append((args.spice, spice))
+    # All or nothing: both files are complete before either is renamed into place.
+    written = refdem_io.write_outputs(outputs, overwrite=args.overwrite, inputs=inputs)
+    _warn(warnings)
+    for path in written:
+        print(f"wrote {path}")
     print(f"effective conductivity {result.value:.6e} S/m")
     return 0
 
@@ -264,17 +356,21 @@ def _generate(args: argparse.Namespace) -> int:
 
 def _paper(args: argparse.Namespace) -> int:
     from .paper import run_study
-    from .paper_report import headline, write
+    from .paper_report import check_folder, folder_lock, headline, study_warnings, write
     from .samples.snapshots import paper_snapshots
 
     out = args.out if args.out is not None else _free_folder("refdem-paper")
+    # Before a minute of work: the folder, then one run at a time into it.
+    check_folder(out, overwrite=args.overwrite)
 
     def say(text: str) -> None:
         print(f"refdem paper: {text}", file=sys.stderr, flush=True)
 
-    study = run_study(paper_snapshots(), explicit=not args.no_explicit,
-                      ablations=not args.no_ablations, progress=say)
-    folder = write(study, out, overwrite=args.overwrite)
+    with folder_lock(out):
+        study = run_study(paper_snapshots(), explicit=not args.no_explicit,
+                          ablations=not args.no_ablations, progress=say)
+        folder = write(study, out, overwrite=args.overwrite)
+    _warn(study_warnings(study))
     print(headline(study))
     print(f"wrote {folder}/summary.md, summary.json and figures "
           f"({study.seconds['total']:.1f} s)")
@@ -291,7 +387,10 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     conductivity = commands.add_parser("conductivity", help="compute kappa_eff of a packing")
     _add_packing_options(conductivity)
-    conductivity.add_argument("--json", action="store_true", help="print JSON instead of text")
+    conductivity.add_argument("--json", action="store_true",
+                              help="print JSON instead of text: SI values (lengths in metres, "
+                                   "the grain-boundary thickness included), the solution check, "
+                                   "the bounds and a 'warnings' list")
     conductivity.set_defaults(run=_conductivity)
     export = commands.add_parser("export", help="write VTU (ParaView) and/or a SPICE netlist")
     _add_packing_options(export)
@@ -310,11 +409,15 @@ def build_parser() -> argparse.ArgumentParser:
                        help="output folder (default: refdem-paper, or refdem-paper-N if that "
                             "holds files)")
     paper.add_argument("--overwrite", action="store_true",
-                       help="replace the study's files in an existing --out folder")
+                       help="replace the files of an earlier study in an existing --out folder "
+                            "(other files there are left alone); without it such a folder is "
+                            "refused before the study runs")
     paper.add_argument("--no-explicit", action="store_true",
                        help="skip the explicit scheme's run (Fig. 7)")
     paper.add_argument("--no-ablations", action="store_true", help="skip the ablation rows")
     paper.set_defaults(run=_paper)
+    for sub in (parser, conductivity, export, generate, paper):
+        sub._negative_number_matcher = _NEGATIVE_NUMBER  # -3.5e-5 is a value, not an option
     return parser
 
 
@@ -323,9 +426,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.run(args))
+        status = int(args.run(args))
+        sys.stdout.flush()
+        return status
+    except BrokenPipeError:
+        # The reader went away (refdem ... | head): end quietly, as a killed pipeline would.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return 141
+    except KeyboardInterrupt:
+        print("refdem: interrupted", file=sys.stderr)
+        return 130
     except (RefdemError, FileExistsError) as error:
-        print(f"refdem: error: {error}", file=sys.stderr)
+        message = " ".join(str(error).split("\n"))
+        print(f"refdem: error: {message}", file=sys.stderr)
         return 2
 
 

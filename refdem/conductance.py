@@ -185,6 +185,11 @@ def check_conductivity(conductivity: object) -> float:
     return _positive_real("conductivity", conductivity, "S/m")
 
 
+#: Thickness of GrainBoundary.from_ratio layers [m]: a power of two (so that
+#: factor / thickness is the ratio exactly) below refdem.packing.MIN_LENGTH = 1e-100 m.
+_FROM_RATIO_THICKNESS = 2.0**-333
+
+
 @dataclasses.dataclass(frozen=True)
 class GrainBoundary:
     r"""The grain-boundary layer of Eq. 26, :math:`K_c = \varepsilon \kappa \pi a^2 / \delta_{gb}`.
@@ -220,8 +225,14 @@ class GrainBoundary:
 
     @classmethod
     def from_ratio(cls, ratio: float) -> GrainBoundary:
-        """A layer with ``eps / delta_gb = ratio`` [1/m] (thickness 1 m, factor = ratio)."""
-        return cls(thickness=1.0, factor=_positive_real("eps / delta_gb", ratio, "1/m"))
+        """A layer with ``eps / delta_gb = ratio`` [1/m].
+
+        Thickness 2^-333 m = 5.7e-101 m (below any particle radius, which
+        :meth:`refdem.Scene.network` requires; a power of two, so that
+        ``factor / thickness`` is ``ratio`` exactly) and factor ``ratio`` times that.
+        """
+        ratio = _positive_real("eps / delta_gb", ratio, "1/m")
+        return cls(thickness=_FROM_RATIO_THICKNESS, factor=ratio * _FROM_RATIO_THICKNESS)
 
     def conductances(self, neck_radii: np.ndarray, conductivity: float) -> np.ndarray:
         """K_c of every neck, Eq. 26 [S] (:func:`grain_boundary`)."""

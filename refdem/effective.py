@@ -15,6 +15,7 @@ parameter sweep wants it split.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import types
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -29,7 +30,15 @@ from .scene import Scene, prepare
 from .solution import DEFAULT_VOLTAGE, Solution
 from .solvers import SolverReport
 
-__all__ = ["Effective", "effective_conductivity", "DEFAULT_VOLTAGE"]
+__all__ = ["Effective", "effective_conductivity", "porosity_bounds", "bound_warnings",
+           "DEFAULT_VOLTAGE", "POROSITY_SAMPLES", "POROSITY_SIGMAS"]
+
+#: Monte Carlo points for the union porosity behind the Hashin-Shtrikman bound
+#: (standard error ~1e-3 at porosity 0.2; 0.3-0.6 s for the paper's snapshots) [-].
+POROSITY_SAMPLES = 200_000
+#: The bounds are evaluated at the porosity estimate minus this many standard
+#: errors, so that a flag is not an artefact of the Monte Carlo estimate [-].
+POROSITY_SIGMAS = 3.0
 
 NeckRule = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
@@ -57,6 +66,20 @@ class Effective:
         The geometry (contacts, necks, electrodes, removed particles).
     seconds : mapping
         Wall time per stage: contacts, necks, network, assembly, solve, total [s].
+
+    Notes
+    -----
+    No isotropic porous body with insulating pores conducts better than the
+    Hashin-Shtrikman upper bound ``kappa 2 (1 - p) / (2 + p)``, no porous body
+    of any pore geometry better than the parallel (Wiener) bound
+    ``(1 - p) kappa``, and none better than the bulk: :attr:`warnings` says
+    when the value exceeds them (:attr:`bounds`).  The porosity ``p`` is that
+    of the union of the spheres within the domain (Monte Carlo,
+    :meth:`refdem.Packing.union_porosity`), not ``1 - sum(4/3 pi r^3) / V``,
+    which counts every overlap lens twice and so underestimates ``p`` in
+    sintered packings (0.05 instead of 0.155 for the densest paper snapshot),
+    which would raise the bound; the bounds use ``p`` minus
+    :data:`POROSITY_SIGMAS` standard errors.  Computed on first use.
     """
 
     value: float
@@ -168,6 +191,33 @@ class Effective:
         """Particles whose necks the correction reduced [-] (0 without a scene)."""
         return self.scene.n_corrected_particles if self.scene is not None else 0
 
+    @property
+    def check(self):
+        """The check of the solution (:class:`refdem.check.SolutionCheck`)."""
+        return self.solution.check
+
+    # ---------------------------------------------------------------- bounds
+    @functools.cached_property
+    def porosity(self) -> tuple[float, float] | None:
+        """Porosity of the union of the spheres in the domain and its standard error [-].
+
+        None without a scene.  Monte Carlo with :data:`POROSITY_SAMPLES`
+        points (seed 0, so repeatable).
+        """
+        if self.scene is None:
+            return None
+        return self.scene.packing.union_porosity(samples=POROSITY_SAMPLES, seed=0)
+
+    @property
+    def bounds(self) -> dict[str, float | None]:
+        """Upper bounds on kappa_eff for the porosity [S/m] (:func:`porosity_bounds`)."""
+        return porosity_bounds(self.porosity, self.conductivity)
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """One line per bound the value exceeds (empty if none): physically impossible results."""
+        return tuple(bound_warnings(self.value, self.bounds))
+
     # ---------------------------------------------------------------- per item
     def branch_currents(self) -> np.ndarray:
         """Return the current in each contact, ``pairs[:, 0]`` to ``pairs[:, 1]`` [A].
@@ -229,6 +279,18 @@ class Effective:
             "error_estimate": self.solver.error_estimate,
             "seconds": dict(self.seconds),
         })
+        check = self.solution.check
+        if check is not None:
+            facts["check"] = {name: getattr(check, name) for name in (
+                "excursion", "excursion_limit", "kirchhoff", "kirchhoff_limit", "agreement",
+                "agreement_limit", "roundoff", "basis")}
+        refined = self.solution.contraction
+        facts["contraction"] = None if refined is None else {
+            "merged_sets": refined.contraction.n_sets,
+            "merged_branches": refined.contraction.n_merged_branches,
+            "steps": refined.steps}
+        facts["bounds"] = self.bounds
+        facts["warnings"] = list(self.warnings)
         return facts
 
     def __repr__(self) -> str:
@@ -256,10 +318,78 @@ class Effective:
         lines += [
             f"solver                  {s['solver']}: {s['iterations']} iterations, residual "
             f"{s['residual_norm']:.2e} A, error estimate {s['error_estimate']:.1e}",
+        ]
+        if self.solution.check is not None:
+            lines.append(f"check                   {self.solution.check}")
+        if s["contraction"] is not None:
+            c = s["contraction"]
+            lines.append(f"contraction             {c['merged_sets']} node sets merged "
+                         f"({c['merged_branches']} branches far stronger than their "
+                         f"surroundings), {c['steps']} two-level steps")
+        b = s["bounds"]
+        if b["hashin_shtrikman_upper"] is not None:
+            lines.append(f"upper bounds            Hashin-Shtrikman {b['hashin_shtrikman_upper']:.4e} "
+                         f"S/m, bulk {b['bulk']:.4e} S/m (porosity {b['porosity']:.4f} "
+                         f"+- {b['porosity_error']:.4f}, union of the spheres)")
+        lines += [f"WARNING                 {line}" for line in s["warnings"]]
+        lines += [
             "time                    " + ", ".join(
                 f"{key} {value:.3f} s" for key, value in s["seconds"].items()),
         ]
         return "\n".join(lines)
+
+
+def porosity_bounds(porosity: tuple[float, float] | None, conductivity: float
+                    ) -> dict[str, float | None]:
+    """Upper bounds on the effective conductivity of a porous body (:class:`Effective` notes).
+
+    Parameters
+    ----------
+    porosity : (float, float) or None
+        The union porosity and its standard error [-]; None if unknown.
+    conductivity : float
+        Bulk conductivity kappa [S/m].
+
+    Returns
+    -------
+    dict
+        ``porosity``, ``porosity_error`` [-]; ``hashin_shtrikman_upper``
+        ``= kappa 2 (1 - p) / (2 + p)`` (isotropic bodies) and
+        ``parallel_upper = (1 - p) kappa`` (any pore geometry) [S/m] at
+        ``p`` less :data:`POROSITY_SIGMAS` standard errors (None without a
+        porosity); ``bulk`` = kappa [S/m].
+    """
+    facts: dict[str, float | None] = {"porosity": None, "porosity_error": None,
+                                      "hashin_shtrikman_upper": None, "parallel_upper": None,
+                                      "bulk": float(conductivity)}
+    if porosity is not None:
+        p, error = porosity
+        low = min(max(p - POROSITY_SIGMAS * error, 0.0), 1.0)
+        facts.update(porosity=float(p), porosity_error=float(error),
+                     hashin_shtrikman_upper=conductivity * 2 * (1 - low) / (2 + low),
+                     parallel_upper=conductivity * (1 - low))
+    return facts
+
+
+def bound_warnings(value: float, bounds: Mapping[str, float | None], *,
+                   what: str = "kappa_eff") -> list[str]:
+    """One line per bound of :func:`porosity_bounds` that ``value`` [S/m] exceeds."""
+    lines = []
+    hs = bounds["hashin_shtrikman_upper"]
+    if hs is not None and value > hs:
+        line = (f"{what} = {value:.4g} S/m is {value / hs:.2f} x the Hashin-Shtrikman upper "
+                f"bound {hs:.4g} S/m for porosity {bounds['porosity']:.3f} (union of the "
+                "spheres): impossible for an isotropic porous body")
+        parallel = bounds["parallel_upper"]
+        if parallel is not None and value > parallel:
+            line += (f", and above the parallel bound (1 - p) kappa = {parallel:.4g} S/m, "
+                     "impossible for any pore geometry")
+        lines.append(line)
+    bulk = bounds["bulk"]
+    if value > bulk:
+        lines.append(f"{what} = {value:.4g} S/m is {value / bulk:.2f} x the bulk conductivity "
+                     f"{bulk:.4g} S/m: impossible for a porous body of that material")
+    return lines
 
 
 def effective_conductivity(packing: Packing, *, conductivity: float,

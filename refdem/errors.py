@@ -20,6 +20,7 @@ __all__ = [
     "EmptyPackingError",
     "NoContactsError",
     "ElectrodeError",
+    "DomainError",
     "NoPathError",
     "ConvergenceError",
     "SingularSystemError",
@@ -90,6 +91,10 @@ class NoContactsError(InputError):
 
 class ElectrodeError(InputError):
     """An electrode set is empty, out of range or overlaps the other one."""
+
+
+class DomainError(InputError):
+    """Particles lie outside the domain that defines the electrodes and the cross-section."""
 
 
 class NoPathError(RefdemError):

@@ -11,13 +11,19 @@ object-oriented API (no pyplot state, no backend change).
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 import os
 import pathlib
+import shutil
+import socket
+import tempfile
 from typing import Any
 
 import numpy as np
 
+from .effective import POROSITY_SAMPLES, bound_warnings, porosity_bounds
 from .experiment import BULK_CONDUCTIVITY
 from .paper import (
     CALIBRATION_SAMPLE,
@@ -36,8 +42,49 @@ __all__ = ["headline", "summary", "write", "FIGURES"]
 #: Figure files written by :func:`write`.
 FIGURES = ("fig6_necks.png", "fig7_explicit.png", "fig8_no_grain_boundary.png",
            "fig9_calibration_map.png", "fig10_validation.png")
+#: Every file :func:`write` writes (and the only ones it replaces).
+STUDY_FILES = ("summary.json", "summary.md") + FIGURES
 #: Validation errors above this get an explanation in the summary.
 EXPLAIN_ABOVE = 0.10
+
+
+@functools.lru_cache(maxsize=4)
+def sample_bounds(study: Study) -> tuple[dict[str, float | None], ...]:
+    """Upper bounds for each sample (:func:`refdem.effective.porosity_bounds`) [S/m].
+
+    The porosity is that of the union of the spheres (Monte Carlo on the
+    study's scenes, as :class:`refdem.Effective` computes it), not the
+    sum-of-spheres ``porosity`` of the table, which counts overlaps twice.
+    """
+    bounds = []
+    for k, s in enumerate(study.samples):
+        if k < len(study.scenes):
+            porosity = study.scenes[k].packing.union_porosity(samples=POROSITY_SAMPLES, seed=0)
+        else:  # a study without its scenes: the sum-of-spheres porosity (a higher bound)
+            porosity = (s.porosity, 0.0)
+        bounds.append(porosity_bounds(porosity, BULK_CONDUCTIVITY))
+    return tuple(bounds)
+
+
+def study_warnings(study: Study) -> list[str]:
+    """Every kappa of the study above a physical bound, one line each (``refdem paper`` prints them)."""
+    bounds = sample_bounds(study)
+    lines = []
+    for s, b in zip(study.samples, bounds, strict=True):
+        lines += bound_warnings(s.kappa_no_gb, b, what=f"sample {s.sample}, no grain boundary: "
+                                                        "kappa_eff")
+        lines += bound_warnings(s.kappa_gb, b, what=f"sample {s.sample}, calibrated grain "
+                                                     "boundary: kappa_eff")
+    for row in study.ablations:
+        for name, values in (("no grain boundary", row.kappa_no_gb),
+                             ("recalibrated grain boundary", row.kappa_gb or ())):
+            above = [f"sample {s.sample}" for s, value, b in zip(study.samples, values, bounds,
+                                                               strict=False)
+                     if bound_warnings(value, b)]
+            if above:
+                lines.append(f"ablation '{row.name}', {name}: kappa_eff above the "
+                             f"Hashin-Shtrikman upper bound or the bulk for {', '.join(above)}")
+    return lines
 
 
 def summary(study: Study) -> dict[str, Any]:
@@ -73,11 +120,17 @@ def summary(study: Study) -> dict[str, Any]:
             "sample": s.sample, "porosity": s.porosity, "porosity_table1": s.porosity_target,
             "kappa_experiment": s.kappa_experiment, "kappa_no_gb": s.kappa_no_gb,
             "kappa_gb": s.kappa_gb, "rel_error": s.rel_error, "rel_error_no_gb": s.rel_error_no_gb,
-            "role": s.role, "hashin_shtrikman_upper": float(hashin_shtrikman_upper(s.porosity)),
+            "role": s.role, "porosity_union": b["porosity"],
+            "porosity_union_error": b["porosity_error"],
+            "hashin_shtrikman_upper": b["hashin_shtrikman_upper"],
+            "above_hashin_shtrikman": {"no_gb": s.kappa_no_gb > b["hashin_shtrikman_upper"],
+                                       "gb": s.kappa_gb > b["hashin_shtrikman_upper"]},
+            "above_bulk": {"no_gb": s.kappa_no_gb > b["bulk"], "gb": s.kappa_gb > b["bulk"]},
             "n_particles": s.n_particles, "n_contacts": s.n_contacts, "n_removed": s.n_removed,
             "n_capped_necks": s.n_capped_necks, "n_corrected_particles": s.n_corrected_particles,
             "conservation": s.conservation,
-        } for s in study.samples],
+        } for s, b in zip(study.samples, sample_bounds(study), strict=True)],
+        "warnings": study_warnings(study),
         "calibration": {
             "sample": 2, "eps_over_delta": cal.eps_over_delta, "eps": cal.eps,
             "delta_gb": cal.delta_gb, "target_kappa": cal.target, "model_kappa": cal.kappa,
@@ -106,13 +159,30 @@ def summary(study: Study) -> dict[str, Any]:
 
 
 def headline(study: Study) -> str:
-    """The printed table: porosity, experiment, kappa without and with gb, error, role."""
+    """The printed table: porosity, experiment, kappa without and with gb, error, role.
+
+    A kappa above the Hashin-Shtrikman upper bound of its sample is marked
+    ``*``, one above the bulk conductivity ``**`` (physically impossible).
+    """
+    def mark(value: float, bounds: dict[str, float | None]) -> str:
+        if value > bounds["bulk"]:
+            return f"{value:.4g}**"
+        if bounds["hashin_shtrikman_upper"] is not None and value > bounds["hashin_shtrikman_upper"]:
+            return f"{value:.4g}*"
+        return f"{value:.4g}"
+
     lines = [f"{'sample':>6} {'porosity':>9} {'experiment':>11} {'no gb':>11} {'with gb':>11} "
              f"{'error':>8}  role",
              f"{'':>6} {'[-]':>9} {'[S/m]':>11} {'[S/m]':>11} {'[S/m]':>11} {'[-]':>8}"]
-    for s in study.samples:
+    marked = False
+    for s, b in zip(study.samples, sample_bounds(study), strict=True):
+        no_gb, gb = mark(s.kappa_no_gb, b), mark(s.kappa_gb, b)
+        marked |= "*" in no_gb + gb
         lines.append(f"{s.sample:>6} {s.porosity:>9.4f} {s.kappa_experiment:>11.4g} "
-                     f"{s.kappa_no_gb:>11.4g} {s.kappa_gb:>11.4g} {s.rel_error:>+8.2%}  {s.role}")
+                     f"{no_gb:>11} {gb:>11} {s.rel_error:>+8.2%}  {s.role}")
+    if marked:
+        lines.append("* above the Hashin-Shtrikman upper bound for the sample's porosity (union "
+                     "of the spheres), ** above the bulk conductivity: physically impossible")
     cal = study.calibration
     lines.append(f"calibrated on sample 2: eps/delta_gb = {cal.eps_over_delta:.4g} 1/m "
                  f"(eps = {cal.eps:.3f} at delta_gb = {cal.delta_gb * 1e6:.2f} um; the paper: "
@@ -158,7 +228,9 @@ def _plausibility(data: dict[str, Any]) -> list[str]:
     above_hs = [s for s in data["samples"] if s["kappa_no_gb"] > s["hashin_shtrikman_upper"]]
     above_bulk = [s for s in data["samples"] if s["kappa_no_gb"] > bulk]
     text = ("No isotropic porous body with insulating pores conducts better than the "
-            "Hashin-Shtrikman upper bound 2 (1 - p) / (2 + p) kappa. ")
+            "Hashin-Shtrikman upper bound 2 (1 - p) / (2 + p) kappa (p: the porosity of the union "
+            "of the spheres, which the sum-of-spheres porosity of the table underestimates by "
+            "counting every overlap twice). ")
     if not above_hs:
         return ["## Plausibility", "", text + "Every kappa without grain boundary lies below it.",
                 ""]
@@ -267,23 +339,164 @@ def markdown(study: Study, data: dict[str, Any], *, title: bool = True,
     return "\n".join(out)
 
 
-def write(study: Study, directory: str | os.PathLike, *, overwrite: bool = False) -> pathlib.Path:
-    """Write the study's folder; refuse to replace existing files unless ``overwrite``."""
-    from .errors import InputError
+def check_folder(directory: str | os.PathLike, *, overwrite: bool = False) -> pathlib.Path:
+    """Refuse an output folder before the study runs (:func:`write` checks it again).
+
+    The folder may be absent (its parent must exist) or an existing folder;
+    without ``overwrite`` it must not hold any of the study's files.  Other
+    files in it are never touched.
+
+    Raises
+    ------
+    OutputError
+        The path is not a folder, its parent folder is missing, or it cannot be written.
+    OutputExistsError
+        It holds files of an earlier study and ``overwrite`` is false.
+    """
+    from .errors import OutputError, OutputExistsError
 
     out = pathlib.Path(directory)
-    names = ("summary.json", "summary.md") + FIGURES
-    if not overwrite:
-        existing = [n for n in names if (out / n).exists()]
-        if existing:
-            raise InputError(f"{out} already holds {', '.join(existing)}; choose another folder "
-                             "or pass overwrite=True (--overwrite)")
-    out.mkdir(parents=True, exist_ok=True)
-    data = summary(study)
-    _figures(study, out)
-    (out / "summary.json").write_text(json.dumps(data, indent=1) + "\n")
-    (out / "summary.md").write_text(markdown(study, data))
+    if out.exists() or out.is_symlink():
+        if out.is_symlink() or not out.is_dir():
+            raise OutputError(f"cannot write the study to {out}: it exists and is not a folder",
+                              path=str(out))
+        existing = [name for name in STUDY_FILES if (out / name).exists()
+                    or (out / name).is_symlink()]
+        if existing and not overwrite:
+            raise OutputExistsError(f"{out} already holds {', '.join(existing)}; choose another "
+                                    "folder or pass overwrite=True (--overwrite)", path=str(out))
+        for name in existing:
+            if (out / name).is_symlink() or not (out / name).is_file():
+                raise OutputError(f"cannot replace {out / name}: not a regular file",
+                                  path=str(out / name))
+        parent = out
+    else:
+        parent = out.parent if str(out.parent) else pathlib.Path(".")
+        if not parent.is_dir():
+            raise OutputError(f"cannot write the study to {out}: the folder {parent} does not "
+                              "exist", path=str(out))
+    for folder in {parent, out.absolute().parent}:
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise OutputError(f"cannot write the study to {out}: {folder} is not writable",
+                              path=str(out))
     return out
+
+
+@contextlib.contextmanager
+def folder_lock(directory: str | os.PathLike):
+    """Hold ``.<folder>.lock`` next to the output folder: one run at a time per folder.
+
+    The lock file, created exclusively, holds the host name and process id;
+    a lock left by a process of this host that no longer runs is taken over.
+
+    Raises
+    ------
+    OutputError
+        Another run holds the lock.
+    """
+    from .errors import OutputError
+
+    out = pathlib.Path(directory).absolute()
+    lock = out.parent / f".{out.name}.lock"
+    me = f"{socket.gethostname()} {os.getpid()}\n"
+    for _ in range(2):
+        try:
+            descriptor = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            holder = _read_lock(lock)
+            if holder is not None and holder[0] == socket.gethostname() and not _alive(holder[1]):
+                with contextlib.suppress(FileNotFoundError):
+                    lock.unlink()  # stale: its process is gone
+                continue
+            who = f"process {holder[1]} on {holder[0]}" if holder else "another process"
+            raise OutputError(f"another refdem paper run ({who}) is writing to {out}; wait for "
+                              f"it to finish, or remove {lock} if it no longer runs",
+                              path=str(out)) from None
+        except OSError as error:
+            raise OutputError(f"cannot lock {out}: {error.strerror or error}",
+                              path=str(out)) from error
+        with os.fdopen(descriptor, "w") as file:
+            file.write(me)
+        break
+    else:  # pragma: no cover - two stale locks in a row
+        raise OutputError(f"cannot lock {out}: {lock} keeps reappearing", path=str(out))
+    try:
+        yield lock
+    finally:
+        if _read_lock(lock) == (socket.gethostname(), os.getpid()):
+            with contextlib.suppress(FileNotFoundError):
+                lock.unlink()
+
+
+def _read_lock(lock: pathlib.Path) -> tuple[str, int] | None:
+    try:
+        host, pid = lock.read_text().split()
+        return host, int(pid)
+    except (OSError, ValueError):
+        return None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def write(study: Study, directory: str | os.PathLike, *, overwrite: bool = False) -> pathlib.Path:
+    """Write the study's folder whole: every file is complete before any appears.
+
+    Everything is written to a hidden temporary folder next to
+    ``directory`` first.  An absent folder is then created by renaming that
+    folder (atomic: an interrupted run leaves no folder, or a complete one).
+    Into an existing folder (its other files untouched) the study's files
+    are moved one by one; each move is atomic, so no file is ever truncated,
+    but a run interrupted during those moves (milliseconds) can leave some
+    files of the previous study.  The temporary folder is removed on any
+    failure.
+
+    Parameters
+    ----------
+    study : Study
+        What :func:`refdem.paper.run_study` computed.
+    directory : str or os.PathLike
+        The output folder (:func:`check_folder`).
+    overwrite : bool
+        Whether an earlier study's files in it may be replaced.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
+    """
+    out = check_folder(directory, overwrite=overwrite)
+    temporary = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.absolute().name}.", suffix=".tmp",
+                                              dir=out.absolute().parent))
+    try:
+        data = summary(study)
+        _figures(study, temporary)
+        (temporary / "summary.json").write_text(json.dumps(data, indent=1) + "\n")
+        (temporary / "summary.md").write_text(markdown(study, data))
+        check_folder(out, overwrite=overwrite)  # again: the folder may have changed meanwhile
+        if not out.exists():
+            os.chmod(temporary, 0o777 & ~_umask())
+            os.rename(temporary, out)
+        else:
+            for name in STUDY_FILES:
+                os.replace(temporary / name, out / name)
+    finally:
+        if temporary.exists():
+            shutil.rmtree(temporary, ignore_errors=True)
+    return out
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 # ----------------------------------------------------------------------------- figures

@@ -23,19 +23,19 @@ import numpy as np
 
 from .conductance import GrainBoundary, ParticleLaw, branch_conductances
 from .contacts import Contacts, find_contacts
-from .electrodes import touching
-from .errors import InputError, NoContactsError
+from .electrodes import TOUCH_TOLERANCE, touching
+from .errors import DomainError, InputError, NoContactsError
 from .explicit import ExplicitOptions
 from .necks import Necks, contact_necks, neck_rule
 from .network import Network
-from .packing import Packing
+from .packing import Cylinder, Packing
 from .reduction import Reduction, reduce_network
 from .solution import DEFAULT_VOLTAGE, solve
 
 if TYPE_CHECKING:
     from .effective import Effective
 
-__all__ = ["Scene", "prepare"]
+__all__ = ["Scene", "prepare", "outside_domain"]
 
 NeckRule = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
@@ -121,6 +121,11 @@ class Scene:
         Network
             Branch conductances of Eq. 18 on ``contacts.pairs`` [S].
         """
+        if isinstance(grain_boundary, GrainBoundary) and \
+                grain_boundary.thickness > np.min(self.packing.radii):
+            raise InputError(f"the grain-boundary layer ({grain_boundary.thickness:.4g} m) is "
+                             "thicker than the smallest particle radius "
+                             f"({np.min(self.packing.radii):.4g} m); check its unit")
         values = branch_conductances(self.contacts.pairs, self.necks.neck_radii,
                                      self.packing.radii, conductivity=conductivity,
                                      law=particle_law, grain_boundary=grain_boundary)
@@ -155,6 +160,29 @@ class Scene:
                                        area=self.area, scene=self, seconds=seconds)
 
 
+def outside_domain(packing: Packing, *, tolerance: float = TOUCH_TOLERANCE) -> np.ndarray:
+    """Particles that lie entirely outside the packing's domain, shape (n,) [-].
+
+    A sphere is outside when the distance from its centre to the domain
+    exceeds its radius by more than ``tolerance`` times the radius (round-off
+    of files).  Spheres that cross the domain's surface belong to the sample,
+    as the electrode rule counts those that cross the planes.  Without a
+    domain, none is outside.
+    """
+    domain = packing.domain
+    if domain is None:
+        return np.zeros(packing.n, dtype=bool)
+    centers, reach = packing.centers, packing.radii * (1.0 + tolerance)
+    lower, upper = domain.bounding_box()
+    if isinstance(domain, Cylinder):
+        radial = np.maximum(np.hypot(centers[:, 0] - domain.center[0],
+                                     centers[:, 1] - domain.center[1]) - domain.radius, 0.0)
+        axial = np.maximum(np.maximum(lower[2] - centers[:, 2], centers[:, 2] - upper[2]), 0.0)
+        return np.hypot(radial, axial) > reach
+    excess = np.maximum(np.maximum(lower - centers, centers - upper), 0.0)
+    return np.sqrt(np.sum(excess**2, axis=1)) > reach
+
+
 def prepare(packing: Packing, *, neck: str | NeckRule = "constant_volume", correction: bool = True,
             axis: int = 2, electrodes: tuple[np.ndarray, np.ndarray] | None = None,
             prune: bool = True) -> Scene:
@@ -182,6 +210,11 @@ def prepare(packing: Packing, *, neck: str | NeckRule = "constant_volume", corre
 
     Raises
     ------
+    DomainError
+        If a particle lies entirely outside the packing's domain
+        (:func:`outside_domain`): it would conduct while the cross-section
+        leaves it out (issue 10; a cylinder over one corner of a cube packing
+        gave 160 % of bulk).  Drop such particles explicitly.
     NoContactsError, ElectrodeError, NoPathError, CoincidentCentresError
     """
     if not isinstance(packing, Packing):
@@ -189,6 +222,15 @@ def prepare(packing: Packing, *, neck: str | NeckRule = "constant_volume", corre
     if axis not in (0, 1, 2) or isinstance(axis, bool):
         raise InputError(f"axis must be 0, 1 or 2, got {axis!r}")
     rule = neck_rule(neck)
+    outside = outside_domain(packing)
+    if outside.any():
+        first = int(np.flatnonzero(outside)[0])
+        raise DomainError(
+            f"{int(outside.sum())} of {packing.n} particles lie entirely outside the domain "
+            f"{packing.domain!r} (first: particle {first} at "
+            f"{np.array2string(packing.centers[first], precision=6)} m): they would conduct "
+            "while the cross-section leaves them out; give a domain that holds them, or drop "
+            "them first (packing.subset(~refdem.scene.outside_domain(packing)))")
     seconds = {}
     start = time.perf_counter()
     contacts = find_contacts(packing)

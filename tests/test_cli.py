@@ -96,9 +96,12 @@ def test_cli_errors_are_reported_not_raised(tmp_path, capsys):
 
 
 def test_cli_electrode_layer_and_grain_boundary(capsys):
+    # Every length on the command line is in the file's unit, the thickness included.
     assert main(["conductivity", "--electrode-layer", "5", "--length-unit", "um",
-                 "--grain-boundary", "0.23e-6", "0.16", "--json"]) == 0
+                 "--grain-boundary", "0.23", "0.16", "--json"]) == 0
     facts = json.loads(capsys.readouterr().out)
+    assert_allclose(facts["grain_boundary"]["thickness"], 0.23e-6, rtol=1e-15)
+    assert facts["grain_boundary"]["thickness_unit"].startswith("m ")
     packing = demo_packing()
     top, bottom = refdem.electrodes.layers(packing, thickness=5e-6)
     api = refdem.effective_conductivity(packing, conductivity=9.8e5, electrodes=(top, bottom),

@@ -15,7 +15,7 @@ from numpy.testing import assert_allclose
 
 import refdem
 from refdem import gallery, paper, paper_report
-from refdem.errors import InputError
+from refdem.errors import InputError, OutputExistsError
 
 GB = refdem.GrainBoundary
 
@@ -183,7 +183,7 @@ def test_report_folder_and_its_json(small_study, tmp_path):
         assert all(key in s for s in data["samples"])
     cal = data["calibration"]
     assert_allclose(cal["eps"] / cal["delta_gb"], cal["eps_over_delta"], rtol=1e-12)
-    with pytest.raises(InputError, match="already holds"):
+    with pytest.raises(OutputExistsError, match="already holds"):
         paper_report.write(small_study, out)
     text = paper_report.headline(small_study)
     assert "calibration" in text and "validation" in text
@@ -236,7 +236,7 @@ def test_seed_scatter_script_on_a_small_recipe():
     for seed in (3, 4):
         _, snapshots = make_paper_snapshots(dict(recipe, seed=seed))
         direct = [refdem.prepare(p).effective_conductivity(
-            conductivity=KAPPA, solver="direct", grain_boundary=GB(thickness=1e-6, factor=ratio * 1e-6)).value
+            conductivity=KAPPA, solver="direct", grain_boundary=GB(thickness=1e-7, factor=ratio * 1e-7)).value
             for p in snapshots]
         got = [row["kappa_gb"] for row in result["runs"][str(seed)]["rows"]]
         assert_allclose(got, direct, rtol=1e-8)
