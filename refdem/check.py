@@ -29,7 +29,7 @@ The figures (all relative, [-]):
     ``I_top`` and ``-I_bottom``, as the solver reported them and as summed
     again from the node currents, over ``|I|``.
 ``roundoff``
-    ``B = eps sum_i rho_i / |I|``.  Why this is what a direct solve can
+    ``B = eps sum_i rho_i / |I|`` over the nodes that carry current.  Why this is what a direct solve can
     promise: ``I_top(x) - I_top* = sum_i u_i r_i`` exactly, where ``u`` (the
     potentials with the top electrode at 1 and the bottom one at 0) lies in
     [0, 1] by the maximum principle, and likewise for ``I_bottom``; so each
@@ -39,19 +39,25 @@ The figures (all relative, [-]):
 
 The limits:
 
-- ``agreement <= max(rtol, min(AGREEMENT_ROUNDOFF * B, AGREEMENT_CAP))`` for
-  every method: the accuracy asked for, or what round-off can explain, but
-  never more than ``AGREEMENT_CAP``.  The iterative methods stop on this
-  agreement (``rtol``); a direct solve claims round-off.
+- ``agreement <= min(AGREEMENT_ROUNDOFF * B, AGREEMENT_CAP)``, plus ``rtol``
+  for the iterative methods: a direct solve claims round-off, never more
+  than ``AGREEMENT_CAP``; the iterative methods stop on this agreement at
+  ``rtol``, and its re-evaluation here differs from theirs by round-off.
 - ``kirchhoff <= KIRCHHOFF_ROUNDOFF * eps * max_i rho_i / |I|`` for the
   direct solvers (backward stability), plus
   ``KIRCHHOFF_SAFETY * sqrt(rtol * max_i D_i * |dV| / |I|)`` for the
   iterative ones: ``|r_i| = |(K e)_i| <= sqrt(D_i) ||e||_K`` (Cauchy-Schwarz
   in the energy inner product) and their rule bounds ``||e||_K^2 <= rtol P``.
-- ``excursion <= EXCURSION_ROUNDOFF * B`` (plus ``sqrt(rtol)`` for the
-  iterative methods, the potential error an energy error ``rtol P`` allows
-  at a node whose resistance to the electrodes is about the network's), and
-  at least ``EXCURSION_FLOOR``.
+- ``excursion <= max(EXCURSION_FLOOR, EXCURSION_ROUNDOFF * B)``, plus
+  ``sqrt(rtol)`` for the iterative methods (the potential error an energy
+  error ``rtol P`` allows at a node whose resistance to the electrodes is
+  about the network's).
+
+``B`` sums over every node that carries current, electrode nodes included
+(their sums are the electrode currents).  Measured on every solve of the
+test and verification suites (about 1000): the largest figure / limit was
+0.02 for the direct solvers, and 1.0 (agreement), 1e-3 (maximum principle)
+and 2e-4 (Kirchhoff) for the iterative ones.
 """
 
 from __future__ import annotations

@@ -261,8 +261,9 @@ class Contraction:
             return flow, net
 
         def measures(flow: np.ndarray, net: np.ndarray) -> np.ndarray:
+            """I_top, I_bottom and P / dV [A]."""
             return np.array([np.sum(net[self.original_top]), np.sum(net[self.original_bottom]),
-                             np.sum(flow**2 / k)])
+                             np.sum(flow**2 / k) / system.voltage])
 
         flow, net = out_currents()
         last = measures(flow, net)
@@ -278,13 +279,14 @@ class Contraction:
                                                        minlength=n)[system.free])
             flow, net = out_currents()
             now = measures(flow, net)
-            change = float(np.max(np.abs(now - last)) / max(abs(now[0]), abs(now[1]), 1e-300))
+            change = float(np.max(np.abs(now - last)) / max(abs(now[2]), 1e-300))
             last = now
             if change <= REFINE_TOLERANCE:
                 break
         return Refined(contraction=self, potentials=c[self.labels] + phi,
                        merged_currents=flow[self.merged], current_top=float(last[0]),
-                       current_bottom=float(last[1]), power=float(last[2]), steps=steps,
+                       current_bottom=float(last[1]), power=float(last[2] * system.voltage),
+                       steps=steps,
                        last_change=change)
 
 

@@ -244,6 +244,13 @@ def test_numbers_follow_the_file_grammar(value, capsys):
     assert "argument --voltage:" in err and "Traceback" not in err
 
 
+def test_direct_cholmod_without_scikit_sparse_is_one_line(capsys, monkeypatch):
+    monkeypatch.setattr(refdem.solvers, "has_cholmod", lambda: False)
+    status, out, err = run(["conductivity", "--solver", "direct-cholmod"], capsys)
+    assert status == 2 and out == ""
+    assert "needs scikit-sparse" in one_error_line(err)
+
+
 @pytest.mark.parametrize("bad", [{"voltage": "1"}, {"conductivity": True},
                                  {"max_iterations": -5}, {"solver": "fast"}])
 def test_api_arguments_are_typed(bad):

@@ -238,6 +238,21 @@ def test_merged_branch_currents_follow_kirchhoff(strong, method):
                     rtol=EXACT_RTOL, atol=EXACT_RTOL * float(i_top))
 
 
+@pytest.mark.parametrize("strong", [1e8, 1e16])
+def test_large_merged_networks_refine_with_amg(strong, monkeypatch):
+    """Above DIRECT_LIMIT unknowns the two-level steps solve with AMG-CG: same answer."""
+    monkeypatch.setattr(refdem.contraction, "DIRECT_LIMIT", 1)
+    network, scene, lattice = lattice_network(strong)
+    solution = refdem.solve(network, scene.top, scene.bottom, voltage=1.0, method="cg")
+    assert_allclose(kappa(solution, scene), 1.0 / lattice.spacing, rtol=EXACT_RTOL)
+    conductances = np.array([1.0, 2.0, strong, 3.0, 1.0, 0.5 * strong, 0.25])
+    bridge = refdem.solve(refdem.Network(BRIDGE, conductances, 5), [0], [3], voltage=1.0)
+    _, currents, i_top = exact_solve(BRIDGE, conductances, 5, [0], [3])
+    assert_allclose(bridge.current, float(i_top), rtol=EXACT_RTOL)
+    assert_allclose(bridge.branch_currents(), [float(c) for c in currents], rtol=1e-10,
+                    atol=1e-10 * float(i_top))
+
+
 @pytest.mark.parametrize("seed", range(30))
 def test_random_contrast_networks_are_right_or_refused(seed):
     """Networks whose conductances span 1e-10..1e10: every solver's current is exact to
