@@ -189,6 +189,18 @@ class DistributedEffective:
         """``|I_top + I_bottom| / I`` [-]."""
         return abs(self.current_top + self.current_bottom) / abs(self.current)
 
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """A line if the value exceeds the bulk conductivity (empty if not).
+
+        Only the bulk bound: the porosity bounds of :attr:`refdem.Effective.warnings`
+        need the union porosity of the whole packing, a Monte Carlo estimate
+        this route does not make.
+        """
+        from .effective import bound_warnings, porosity_bounds
+
+        return tuple(bound_warnings(self.value, porosity_bounds(None, self.conductivity)))
+
     def summary(self) -> dict[str, Any]:
         """Return the scalar facts as a JSON-ready mapping (the keys of :meth:`refdem.Effective.summary`)."""
         return {

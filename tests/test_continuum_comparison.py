@@ -73,7 +73,7 @@ def test_multicontact_conductances_are_the_same_through_every_entry_point():
     # thickness (single branches may rise: a port with a layer couples less to its body).
     values = [scene.effective_conductivity(conductivity=9.8e5, particle_law="multicontact",
                                            solver="direct").value]
-    for thickness in (1e-8, 1e-7, 1e-6, 1e-5):
+    for thickness in (1e-8, 1e-7, 1e-6, 2.5e-6):  # below the smallest radius, 2.79 um
         layer = conductance.GrainBoundary(thickness=thickness, factor=0.2)
         values.append(scene.effective_conductivity(conductivity=9.8e5, solver="direct",
                                                    particle_law="multicontact",
