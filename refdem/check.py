@@ -73,7 +73,7 @@ from .errors import SolutionCheckError
 if TYPE_CHECKING:
     from .solution import Solution
 
-__all__ = ["SolutionCheck", "check_solution", "AGREEMENT_ROUNDOFF", "AGREEMENT_CAP",
+__all__ = ["SolutionCheck", "check_solution", "ITERATIVE_METHODS", "AGREEMENT_ROUNDOFF", "AGREEMENT_CAP",
            "KIRCHHOFF_ROUNDOFF", "KIRCHHOFF_SAFETY", "EXCURSION_ROUNDOFF", "EXCURSION_FLOOR"]
 
 EPS = float(np.finfo(float).eps)
@@ -93,8 +93,8 @@ EXCURSION_ROUNDOFF = 16.0
 #: Smallest excursion limit: potentials near dV are rounded to eps |dV| [-].
 EXCURSION_FLOOR = 64 * EPS
 
-#: Methods whose stopping rule is the energy and current rule of rtol.
-_ITERATIVE = ("cg", "amg", "cg+amg", "explicit")
+#: Methods (SolverReport.name) that stop on a rule of rtol rather than solve to round-off.
+ITERATIVE_METHODS = ("cg", "amg", "cg+amg", "explicit")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,7 +188,7 @@ def check_solution(solution: Solution, *, rtol: float) -> SolutionCheck:
     voltage = solution.voltage
     current = abs(solution.power / voltage)
     name = solution.report.name
-    iterative = name in _ITERATIVE
+    iterative = name in ITERATIVE_METHODS
     if not current > 0:
         nan = math.nan
         return SolutionCheck(nan, nan, nan, nan, nan, nan, nan, nan, f"no current ({name})")
@@ -227,7 +227,7 @@ def require(check: SolutionCheck, solution: Solution) -> None:
         hint = ""
         if solution.report.name == "explicit":
             hint = "; the explicit scheme stopped short (its 'paper' rule does)"
-        elif solution.report.name in _ITERATIVE:
+        elif solution.report.name in ITERATIVE_METHODS:
             hint = "; lower rtol or use solver='direct'"
         raise SolutionCheckError(
             f"the {solution.report.name} solution fails its check: " + "; ".join(problems)

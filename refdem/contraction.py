@@ -14,7 +14,8 @@ the merged node's potential plus small differences inside the set, and the
 currents in the merged branches follow from Kirchhoff's law inside each set
 (the current the other branches bring to each node is routed through the
 set's own branches by their conductances).  The result is the original
-network's solution to round-off, not an approximation.
+network's solution, to round-off for a direct solve and to ``rtol`` for an
+iterative one, not an approximation of it.
 
 The criterion (:func:`strong_clusters`): a set ``C`` of at least two nodes,
 at least one of them free, is merged when for some conductance level
@@ -53,26 +54,27 @@ from scipy.sparse.csgraph import connected_components
 from .errors import InputError
 from .network import LinearSystem, Network
 
-__all__ = ["CONTRACTION_RATIO", "LEVELS_PER_DECADE", "Contraction", "strong_clusters",
-           "contract"]
+__all__ = ["CONTRACTION_RATIO", "LEVELS_PER_DECADE", "ROUNDOFF_SHARE", "needed", "Contraction",
+           "strong_clusters", "contract"]
 
 #: A node set is merged when its internal branches exceed the total conductance
 #: of the branches leaving it by this factor [-] (module docstring).
 CONTRACTION_RATIO = 1e4
 #: Conductance levels tried per decade by :func:`strong_clusters` [-].
 LEVELS_PER_DECADE = 4
-#: :meth:`Contraction.refine` stops when the electrode currents and the power
-#: change by less than this, relative to the current (20 eps: round-off) [-].
-REFINE_TOLERANCE = 20 * float(np.finfo(float).eps)
+#: The contraction runs only when the round-off floor of a solve, about eps times
+#: the contrast max K / min K, could reach this share of the accuracy asked for
+#: (:func:`needed`) [-].
+ROUNDOFF_SHARE = 0.01
 #: Steps of :meth:`Contraction.refine` at most; each gains log10(CONTRACTION_RATIO) digits [-].
 MAX_REFINEMENTS = 12
-#: Refinement solves with a sparse LU up to this many unknowns, above with AMG-CG [-].
+#: Refinement solves with a sparse LU up to this many unknowns, above with Jacobi-CG [-].
 DIRECT_LIMIT = 50_000
 
 
 def _labels(pairs: np.ndarray, n: int) -> np.ndarray:
     graph = sp.coo_matrix((np.ones(pairs.shape[0]), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    return connected_components(graph.tocsr(), directed=False)[1]
+    return connected_components(graph.tocsr(), directed=False)[1].astype(np.int64)
 
 
 def strong_clusters(pairs: np.ndarray, conductances: np.ndarray, n: int, top: np.ndarray,
@@ -209,7 +211,8 @@ class Contraction:
         moved = self.labels != np.arange(self.labels.size)
         return int(np.unique(self.labels[moved]).size)
 
-    def refine(self, network: Network, system: LinearSystem, coarse: np.ndarray) -> Refined:
+    def refine(self, network: Network, system: LinearSystem, coarse: np.ndarray, *,
+               tolerance: float = 0.0) -> Refined:
         """Solve the original network from the contracted solution (two-level iteration).
 
         The potentials are kept as ``V_i = c[labels[i]] + phi_i``: ``c`` on
@@ -218,11 +221,15 @@ class Contraction:
         across merged branches, far below the rounding of ``V``, are not lost.
         Each step routes the residual current inside every set through its
         own branches (``L_S dphi = r``, the set's Laplacian) and then corrects
-        ``c`` with the contracted matrix (``K_c dc = sum of r over each set``,
-        its Galerkin coarse operator).  The error shrinks by about
-        ``E(C) / theta <= 1 / CONTRACTION_RATIO`` per step; the loop stops when
-        the currents and the power change by less than
-        :data:`REFINE_TOLERANCE` or after :data:`MAX_REFINEMENTS` steps.
+        ``c`` with the contracted matrix (``K_c dc = D``, its Galerkin coarse
+        operator), where ``D`` is what the sets' differences changed in the
+        contracted network's residual: the solver's own residual (its ``rtol``)
+        is kept, not solved away.  A correction ``D`` changes each electrode
+        current by at most ``sum |D|`` (the argument of :mod:`refdem.check`);
+        the loop stops once that is at most ``tolerance`` times the current,
+        when it stops shrinking (round-off), or after :data:`MAX_REFINEMENTS`
+        steps.  The error shrinks by about ``E(C) / theta <= 1 /
+        CONTRACTION_RATIO`` per step.
 
         Parameters
         ----------
@@ -232,6 +239,8 @@ class Contraction:
             The condensed contracted network (its matrix and free nodes).
         coarse : (n,) ndarray
             Potentials of the contracted nodes from the solver [V].
+        tolerance : float
+            Relative change of the currents below which no further step is taken [-].
 
         Returns
         -------
@@ -252,7 +261,7 @@ class Contraction:
         members = np.unique(pairs[self.merged])
         unknown = members[~grounded[members]]
         fine = _laplacian_solver(pairs[self.merged], k[self.merged], unknown, n)
-        coarse_solve = _spd_solver(system.matrix)
+        coarse_solve = None
 
         def out_currents() -> tuple[np.ndarray, np.ndarray]:
             flow = k * ((c[la] - c[lb]) + (phi[a] - phi[b]))
@@ -260,34 +269,35 @@ class Contraction:
                    - np.bincount(b, weights=flow, minlength=n))
             return flow, net
 
-        def measures(flow: np.ndarray, net: np.ndarray) -> np.ndarray:
-            """I_top, I_bottom and P / dV [A]."""
-            return np.array([np.sum(net[self.original_top]), np.sum(net[self.original_bottom]),
-                             np.sum(flow**2 / k) / system.voltage])
+        def coarse_residual(net: np.ndarray) -> np.ndarray:
+            """Kirchhoff's residual of each contracted free node (sum over its set) [A]."""
+            return np.bincount(self.labels, weights=np.where(free, -net, 0.0),
+                               minlength=n)[system.free]
 
         flow, net = out_currents()
-        last = measures(flow, net)
-        steps = 0
-        change = np.inf
+        solver_residual = coarse_residual(net)
+        steps, effect, previous = 0, np.inf, np.inf
         while steps < MAX_REFINEMENTS:
             steps += 1
             if fine is not None:
                 phi[unknown] -= fine(net[unknown])
                 flow, net = out_currents()
-            residual = np.where(free, -net, 0.0)
-            c[system.free] += coarse_solve(np.bincount(self.labels, weights=residual,
-                                                       minlength=n)[system.free])
-            flow, net = out_currents()
-            now = measures(flow, net)
-            change = float(np.max(np.abs(now - last)) / max(abs(now[2]), 1e-300))
-            last = now
-            if change <= REFINE_TOLERANCE:
+            defect = coarse_residual(net) - solver_residual
+            current = abs(float(np.sum(flow**2 / k)) / system.voltage)
+            effect = float(np.sum(np.abs(defect))) / max(current, 1e-300)
+            if effect <= tolerance or not effect < 0.5 * previous:
                 break
+            if coarse_solve is None:
+                coarse_solve = _spd_solver(system.matrix)
+            c[system.free] += coarse_solve(defect, 0.1 * tolerance / effect)
+            flow, net = out_currents()
+            previous = effect
+        power = float(np.sum(flow**2 / k))
         return Refined(contraction=self, potentials=c[self.labels] + phi,
-                       merged_currents=flow[self.merged], current_top=float(last[0]),
-                       current_bottom=float(last[1]), power=float(last[2] * system.voltage),
-                       steps=steps,
-                       last_change=change)
+                       merged_currents=flow[self.merged],
+                       current_top=float(np.sum(net[self.original_top])),
+                       current_bottom=float(np.sum(net[self.original_bottom])), power=power,
+                       steps=steps, last_change=effect)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -345,22 +355,60 @@ def _laplacian_solver(pairs: np.ndarray, k: np.ndarray, unknown: np.ndarray, n: 
     rows = np.concatenate([fi[both], fj[both], np.arange(size)])
     cols = np.concatenate([fj[both], fi[both], np.arange(size)])
     data = np.concatenate([-k[both], -k[both], diagonal])
-    return _spd_solver(sp.csr_matrix((data, (rows, cols)), shape=(size, size)))
+    solve = _spd_solver(sp.csr_matrix((data, (rows, cols)), shape=(size, size)))
+    return lambda r: solve(r, 1e-14)
 
 
 def _spd_solver(matrix: sp.spmatrix):
-    """A solve with the SPD ``matrix``: sparse LU without pivoting, or AMG-CG when large."""
+    """``(r, rtol) -> x`` with the SPD ``matrix``: sparse LU without pivoting, or CG when large.
+
+    Above :data:`DIRECT_LIMIT` unknowns, Jacobi-preconditioned CG to the
+    relative residual ``rtol`` (at least 1e-14): the corrections it solves
+    for are small, and only their effect on the currents must be resolved.
+    """
     if matrix.shape[0] == 0:
-        return lambda r: np.zeros(0)
+        return lambda r, rtol=0.0: np.zeros(0)
     if matrix.shape[0] <= DIRECT_LIMIT:
         lu = spla.splu(sp.csc_matrix(matrix), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})
-        return lu.solve
-    import pyamg
+        return lambda r, rtol=0.0: lu.solve(r)
+    matrix = sp.csr_matrix(matrix)
+    inverse_diagonal = 1.0 / matrix.diagonal()
+    jacobi = spla.LinearOperator(matrix.shape, matvec=lambda r: inverse_diagonal * r)
 
-    hierarchy = pyamg.smoothed_aggregation_solver(sp.csr_matrix(matrix), symmetry="symmetric",
-                                                  max_coarse=500)
-    return lambda r: hierarchy.solve(r, tol=1e-14, accel="cg", maxiter=500)
+    def solve(r: np.ndarray, rtol: float = 0.0) -> np.ndarray:
+        x, _ = spla.cg(matrix, r, rtol=max(rtol, 1e-14), atol=0.0, M=jacobi,
+                       maxiter=20 * matrix.shape[0])
+        return x
+
+    return solve
+
+
+def needed(conductances: np.ndarray, rtol: float, *, ratio: float = CONTRACTION_RATIO) -> bool:
+    """Whether a solve to ``rtol`` needs the contraction at all.
+
+    A backward-stable solve moves the currents by about ``eps`` times the
+    contrast ``C = max K / min K`` (docs/solvers.md, "Why 1e4"), so below
+    ``C = ROUNDOFF_SHARE * rtol / eps`` the merged sets could change nothing
+    the accuracy asked for can see, and :func:`strong_clusters` (0.4 s) and
+    the two-level steps (1 s more at 10^6 particles, whose necks span a
+    contrast of 2e4) are not spent.  Below ``ratio`` there is nothing to
+    merge in any case.  The solution check runs either way.
+
+    Parameters
+    ----------
+    conductances : ndarray
+        The branch conductances that carry current [S].
+    rtol : float
+        The accuracy asked for [-].
+    ratio : float
+        :data:`CONTRACTION_RATIO` unless testing [-].
+    """
+    k = np.asarray(conductances, dtype=float)
+    if k.size == 0:
+        return False
+    contrast = float(k.max() / k.min())
+    return contrast > ratio and contrast * float(np.finfo(float).eps) > ROUNDOFF_SHARE * rtol
 
 
 def contract(network: Network, top: np.ndarray, bottom: np.ndarray, *,

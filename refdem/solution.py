@@ -23,8 +23,9 @@ import numbers
 import numpy as np
 
 from . import explicit as explicit_module
-from .check import SolutionCheck, check_solution, require
+from .check import ITERATIVE_METHODS, SolutionCheck, check_solution, require
 from .contraction import Refined, contract
+from .contraction import needed as contraction_needed
 from .errors import InputError, SolutionCheckError
 from .explicit import ExplicitOptions
 from .network import LinearSystem, Network, condense
@@ -207,7 +208,9 @@ def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
     contraction : bool
         Merge node sets joined by branches far stronger than their
         surroundings before the solve and expand the solution back
-        (:mod:`refdem.contraction`; it changes nothing where there are none).
+        (:mod:`refdem.contraction`; it changes nothing where there are none,
+        and is skipped where the contrast is too small for round-off to reach
+        ``rtol / 100``: :func:`refdem.contraction.needed`).
         False solves the network as given, to measure what the contraction
         does (docs/solvers.md).
 
@@ -253,7 +256,8 @@ def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
         if x0.shape != (network.n,):
             raise InputError(f"x0 must have shape ({network.n},), got {x0.shape}")
     carrying = network.subnetwork(reduction.branches)
-    merging = contract(carrying, top, bottom, radii=radii) if contraction else None
+    merging = (contract(carrying, top, bottom, radii=radii)
+               if contraction and contraction_needed(carrying.conductances, rtol) else None)
     if merging is None:
         report, system, problem = _run(network, top, bottom, reduction, voltage, method, options,
                                        rtol, x0, max_iterations, radii)
@@ -266,10 +270,16 @@ def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
     else:
         merged = merging.network
         merged_reduction = merged.reduce(merging.top, merging.bottom, prune=False)
+        # An iterative method runs at rtol / 2 on the contracted network and the two-level
+        # steps stop at rtol / 4, so that both together stay within rtol; a direct solve and
+        # its steps go to round-off.
+        halve = options is not None or not method.startswith("direct")
         report, system, _ = _run(merged, merging.top, merging.bottom, merged_reduction,
-                                 voltage, method, options, rtol, x0, max_iterations,
-                                 merging.radii)
-        refined = merging.refine(carrying, system, system.expand(report.x))
+                                 voltage, method, options, rtol / 2 if halve else rtol, x0,
+                                 max_iterations, merging.radii)
+        iterative = report.name in ITERATIVE_METHODS
+        refined = merging.refine(carrying, system, system.expand(report.x),
+                                 tolerance=rtol / 4 if iterative else 0.0)
         solved = refined.potentials
         i_top, i_bottom, power = refined.current_top, refined.current_bottom, refined.power
     solution = Solution(network=network, top=top, bottom=bottom, voltage=voltage,

@@ -25,6 +25,8 @@ from refdem.solvers import has_cholmod
 #: A contracted or checked solve must match exact arithmetic this closely: the
 #: refinement restores the original network to round-off (a few hundred eps).
 EXACT_RTOL = 1e-12
+#: The iterative methods are asked for the default rtol, and give it.
+ITERATIVE_RTOL = 1e-10
 #: Solvers of every entry point; direct-cholmod only where scikit-sparse is installed.
 METHODS = ["auto", "direct", "direct-superlu", "cg", "amg", "explicit"] + (
     ["direct-cholmod"] if has_cholmod() else [])
@@ -149,6 +151,10 @@ def kappa(solution, scene):
     return solution.current * scene.length / (solution.voltage * scene.area)
 
 
+def accuracy(method):
+    return ITERATIVE_RTOL if method in ("cg", "amg", "explicit") else EXACT_RTOL
+
+
 # --------------------------------------------------------------------------- the criterion
 
 
@@ -196,14 +202,15 @@ def test_lattice_with_strong_layers_is_exact_for_every_solver(method, contrast):
     network, scene, lattice = lattice_network(contrast)
     solution = refdem.solve(network, scene.top, scene.bottom, voltage=1.0, method=method,
                             radii=lattice.packing.radii)
-    assert_allclose(kappa(solution, scene), 1.0 / lattice.spacing, rtol=EXACT_RTOL)
+    tolerance = accuracy(method)
+    assert_allclose(kappa(solution, scene), 1.0 / lattice.spacing, rtol=tolerance)
     assert solution.contraction is not None and solution.check.passed
     # the layers are equipotential: each column carries I / 16, merged branches nothing
     z = lattice.packing.centers[:, 2]
     downward = -np.sign(z[network.pairs[:, 1]] - z[network.pairs[:, 0]])
     assert_allclose(solution.branch_currents(), np.where(
         network.conductances == 1.0, downward * solution.current / 16, 0.0),
-        rtol=EXACT_RTOL, atol=EXACT_RTOL * solution.current)
+        rtol=tolerance, atol=tolerance * solution.current)
 
 
 def test_without_contraction_the_check_refuses_what_used_to_be_returned():
@@ -230,12 +237,13 @@ def test_merged_branch_currents_follow_kirchhoff(strong, method):
     solution = refdem.solve(network, [0], [3], voltage=1.0, method=method, radii=np.ones(5))
     potentials, currents, i_top = exact_solve(BRIDGE, conductances, 5, [0], [3])
     assert solution.contraction is not None
-    assert_allclose(solution.potentials, [float(v) for v in potentials], rtol=EXACT_RTOL)
-    assert_allclose(solution.current_top, float(i_top), rtol=EXACT_RTOL)
-    assert_allclose(-solution.current_bottom, float(i_top), rtol=EXACT_RTOL)
-    assert_allclose(solution.current, float(i_top), rtol=EXACT_RTOL)
+    tolerance = accuracy(method)
+    assert_allclose(solution.potentials, [float(v) for v in potentials], rtol=tolerance)
+    assert_allclose(solution.current_top, float(i_top), rtol=tolerance)
+    assert_allclose(-solution.current_bottom, float(i_top), rtol=tolerance)
+    assert_allclose(solution.current, float(i_top), rtol=tolerance)
     assert_allclose(solution.branch_currents(), [float(c) for c in currents],
-                    rtol=EXACT_RTOL, atol=EXACT_RTOL * float(i_top))
+                    rtol=tolerance, atol=tolerance * float(i_top))
 
 
 @pytest.mark.parametrize("strong", [1e8, 1e16])
@@ -244,7 +252,7 @@ def test_large_merged_networks_refine_with_amg(strong, monkeypatch):
     monkeypatch.setattr(refdem.contraction, "DIRECT_LIMIT", 1)
     network, scene, lattice = lattice_network(strong)
     solution = refdem.solve(network, scene.top, scene.bottom, voltage=1.0, method="cg")
-    assert_allclose(kappa(solution, scene), 1.0 / lattice.spacing, rtol=EXACT_RTOL)
+    assert_allclose(kappa(solution, scene), 1.0 / lattice.spacing, rtol=ITERATIVE_RTOL)
     conductances = np.array([1.0, 2.0, strong, 3.0, 1.0, 0.5 * strong, 0.25])
     bridge = refdem.solve(refdem.Network(BRIDGE, conductances, 5), [0], [3], voltage=1.0)
     _, currents, i_top = exact_solve(BRIDGE, conductances, 5, [0], [3])
@@ -355,3 +363,26 @@ def test_bad_solve_arguments_are_typed(bad):
     network = refdem.Network(np.array([[0, 1], [1, 2]]), np.ones(2), 3)
     with pytest.raises(InputError):
         refdem.solve(network, [0], [2], **bad)
+
+
+# --------------------------------------------------------------------------- when to contract
+
+
+@pytest.mark.parametrize(("contrast", "rtol", "expected"), [
+    (2e4, 1e-6, False),   # the 10^6 random packing's necks: eps C = 4e-12, far below rtol / 100
+    (1e6, 1e-6, False),   # the layers would merge, but eps C = 2e-10 is below rtol / 100
+    (1e6, 1e-10, True),   # the same network asked for 1e-10: merged
+    (1e3, 1e-15, False),  # below CONTRACTION_RATIO there is nothing to merge
+    (1e7, 1e-6, False),   # eps C = 2.2e-9 < 1e-8: still below rtol / 100
+    (1e9, 1e-6, True),
+    (1e16, 1e-10, True),
+])
+def test_contraction_runs_where_round_off_could_reach_the_accuracy_asked(contrast, rtol,
+                                                                         expected):
+    network, scene, lattice = lattice_network(contrast)
+    assert refdem.contraction.needed(network.conductances, rtol) is expected
+    solution = refdem.solve(network, scene.top, scene.bottom, voltage=1.0, method="direct",
+                            rtol=rtol)
+    assert (solution.contraction is not None) is expected
+    # either way the answer is the lattice's exact one (uniform columns: kappa = 1 / s)
+    assert_allclose(kappa(solution, scene), 1.0 / lattice.spacing, rtol=max(rtol, EXACT_RTOL))
