@@ -226,9 +226,11 @@ class Contraction:
         contracted network's residual: the solver's own residual (its ``rtol``)
         is kept, not solved away.  A correction ``D`` changes each electrode
         current by at most ``sum |D|`` (the argument of :mod:`refdem.check`);
-        the loop stops once that is at most ``tolerance`` times the current,
-        when it stops shrinking (round-off), or after :data:`MAX_REFINEMENTS`
-        steps.  The error shrinks by about ``E(C) / theta <= 1 /
+        the loop stops once that and the step's change of the electrode
+        currents and ``P / dV`` are at most ``tolerance`` times the current
+        (a set that holds an electrode node has no coarse unknown, so only the
+        currents show its steps converging), when they stop shrinking
+        (round-off), or after :data:`MAX_REFINEMENTS` steps.  The error shrinks by about ``E(C) / theta <= 1 /
         CONTRACTION_RATIO`` per step.
 
         Parameters
@@ -274,9 +276,15 @@ class Contraction:
             return np.bincount(self.labels, weights=np.where(free, -net, 0.0),
                                minlength=n)[system.free]
 
+        def measures(flow: np.ndarray, net: np.ndarray) -> np.ndarray:
+            """I_top, I_bottom and P / dV [A]."""
+            return np.array([np.sum(net[self.original_top]), np.sum(net[self.original_bottom]),
+                             np.sum(flow**2 / k) / system.voltage])
+
         flow, net = out_currents()
         solver_residual = coarse_residual(net)
-        steps, effect, previous = 0, np.inf, np.inf
+        last = measures(flow, net)
+        steps, change, previous = 0, np.inf, np.inf
         while steps < MAX_REFINEMENTS:
             steps += 1
             if fine is not None:
@@ -285,19 +293,26 @@ class Contraction:
             defect = coarse_residual(net) - solver_residual
             current = abs(float(np.sum(flow**2 / k)) / system.voltage)
             effect = float(np.sum(np.abs(defect))) / max(current, 1e-300)
-            if effect <= tolerance or not effect < 0.5 * previous:
+            if effect > tolerance:
+                if coarse_solve is None:
+                    coarse_solve = _spd_solver(system.matrix)
+                c[system.free] += coarse_solve(defect, 0.1 * tolerance / effect)
+                flow, net = out_currents()
+            # What this step changed: the coarse defect it removed and the currents it
+            # moved (a set holding an electrode node has no coarse unknown: only the
+            # currents show its fine steps converging).
+            now = measures(flow, net)
+            change = max(effect, float(np.max(np.abs(now - last)) / max(abs(now[2]), 1e-300)))
+            last = now
+            if change <= tolerance or not change < 0.5 * previous:
                 break
-            if coarse_solve is None:
-                coarse_solve = _spd_solver(system.matrix)
-            c[system.free] += coarse_solve(defect, 0.1 * tolerance / effect)
-            flow, net = out_currents()
-            previous = effect
+            previous = change
         power = float(np.sum(flow**2 / k))
         return Refined(contraction=self, potentials=c[self.labels] + phi,
                        merged_currents=flow[self.merged],
                        current_top=float(np.sum(net[self.original_top])),
                        current_bottom=float(np.sum(net[self.original_bottom])), power=power,
-                       steps=steps, last_change=effect)
+                       steps=steps, last_change=change)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

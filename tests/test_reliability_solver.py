@@ -386,3 +386,21 @@ def test_contraction_runs_where_round_off_could_reach_the_accuracy_asked(contras
     assert (solution.contraction is not None) is expected
     # either way the answer is the lattice's exact one (uniform columns: kappa = 1 / s)
     assert_allclose(kappa(solution, scene), 1.0 / lattice.spacing, rtol=max(rtol, EXACT_RTOL))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_free_node_merged_into_an_electrode_is_refined_to_the_end(method):
+    # Found by verification/test_properties.py (seed 4463352): the only free node (2) is
+    # merged into the top electrode node 4 (3241 S against 0.215 S), so the contracted
+    # network has no free node; the steps must still converge (6.6e-5 per step), not stop
+    # after the first because the coarse residual is empty.
+    pairs = np.array([[0, 2], [1, 3], [2, 4]])
+    conductances = np.array([0.21521915, 12.53474399, 3241.0376937])
+    solution = refdem.solve(refdem.Network(pairs, conductances, 5), [3, 4], [0, 1], voltage=1.0,
+                            method=method, radii=np.ones(5))
+    potentials, currents, i_top = exact_solve(pairs, conductances, 5, [3, 4], [0, 1])
+    assert solution.contraction is not None
+    tolerance = accuracy(method)
+    assert_allclose(solution.potentials, [float(v) for v in potentials], rtol=tolerance)
+    assert_allclose(solution.current, float(i_top), rtol=tolerance)
+    assert_allclose(solution.branch_currents(), [float(c) for c in currents], rtol=tolerance)
