@@ -17,10 +17,15 @@ The modules, bottom to top (each stage a pure function of the one before):
 -> ``necks`` (neck rules; ``correction``, Eqs. 22-25) -> ``conductance``
 (particle laws, grain boundary, branches) -> ``electrodes`` -> ``network``
 (graph, condensation) and ``reduction`` (what carries current) -> ``solvers`` and ``explicit`` (methods)
--> ``solution`` (the one dispatch, :func:`solve`) -> ``scene`` (geometry a
+-> ``solution`` (the one dispatch, :func:`solve`; every answer checked by
+``check``, extreme conductance contrast merged by ``contraction``) -> ``scene`` (geometry a
 sweep reuses) -> ``effective`` (kappa_eff) and ``tensor`` (kappa along x, y
 and z, :func:`conductivity_tensor`; periodic packings through ``periodic``,
-minimum-image contacts, and ``homogenisation``).  ``trajectory`` runs along
+minimum-image contacts, and ``homogenisation``).  ``multicontact`` is the
+``particle_law="multicontact"`` network (one body per particle shared by its
+necks), ``continuum`` the voxel finite-volume solve of the same solid that the
+networks are compared with (docs/continuum.md), ``distributed`` the
+``solver="petsc"`` route on MPI ranks.  ``trajectory`` runs along
 the frames of a DEM trajectory.  The subpackages ``io``,
 ``samples``, ``paper``, ``calibration``, ``paper_report`` and ``cli`` are
 loaded on first use.
