@@ -175,26 +175,40 @@ def _load(args: argparse.Namespace) -> tuple[Packing, list[str], dict[str, Any]]
     return packing, warnings, facts
 
 
+def grain_boundary_option(args: argparse.Namespace, packing: Packing, unit: float
+                          ) -> tuple[GrainBoundary | None, dict[str, Any] | None]:
+    """The layer of ``--grain-boundary THICKNESS FACTOR`` (THICKNESS in the file's unit).
+
+    Returns the layer (None without the option) and its facts for ``--json``
+    (SI). Shared by every command that takes the option, so that its unit is
+    the same everywhere.
+
+    Raises
+    ------
+    InputError
+        If the thickness exceeds the smallest particle radius (a unit slip).
+    """
+    if args.grain_boundary is None:
+        return None, None
+    thickness, factor = args.grain_boundary
+    layer = GrainBoundary(thickness=thickness * unit, factor=factor)
+    smallest = float(np.min(packing.radii))
+    if layer.thickness > smallest:
+        raise InputError(f"--grain-boundary thickness {thickness:g} {args.length_unit} "
+                         f"(= {layer.thickness:.4g} m) is larger than the smallest particle "
+                         f"radius {smallest / unit:.4g} {args.length_unit}; it is in the "
+                         "file's unit (--length-unit)")
+    return layer, {"thickness": layer.thickness, "factor": layer.factor,
+                   "thickness_unit": "m (given in the file's unit, --length-unit)"}
+
+
 def _solve(args: argparse.Namespace, packing: Packing, facts: dict[str, Any]) -> Effective:
     axis = _AXES[args.axis]
     unit = facts["length_unit_factor"]
     electrodes = None
     if args.electrode_layer is not None:
         electrodes = layers(packing, thickness=args.electrode_layer * unit, axis=axis)
-    layer = None
-    facts["grain_boundary"] = None
-    if args.grain_boundary is not None:
-        thickness, factor = args.grain_boundary
-        layer = GrainBoundary(thickness=thickness * unit, factor=factor)
-        smallest = float(np.min(packing.radii))
-        if layer.thickness > smallest:
-            raise InputError(f"--grain-boundary thickness {thickness:g} {args.length_unit} "
-                             f"(= {layer.thickness:.4g} m) is larger than the smallest particle "
-                             f"radius {smallest / unit:.4g} {args.length_unit}; it is in the "
-                             "file's unit (--length-unit)")
-        facts["grain_boundary"] = {"thickness": layer.thickness, "factor": layer.factor,
-                                   "thickness_unit": "m (given in the file's unit, "
-                                                     "--length-unit)"}
+    layer, facts["grain_boundary"] = grain_boundary_option(args, packing, unit)
     if args.solver == "petsc":
         from .effective import effective_conductivity
 
@@ -215,7 +229,7 @@ def _conductivity(args: argparse.Namespace) -> int:
     if tensor.wants_tensor(args, packing):  # --axis all, or a periodic packing
         _warn(warnings)
         return tensor.run_cli(args, packing, unit=facts["length_unit_factor"],
-                              version=__version__)
+                              version=__version__, warnings=warnings)
     result = _solve(args, packing, facts)
     if args.solver == "petsc" and getattr(result, "ranks", 1) > 1:
         from .distributed import rank

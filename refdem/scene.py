@@ -37,7 +37,7 @@ from .solution import DEFAULT_VOLTAGE, solve
 if TYPE_CHECKING:
     from .effective import Effective
 
-__all__ = ["Scene", "prepare", "outside_domain"]
+__all__ = ["Scene", "prepare", "outside_domain", "require_inside_domain", "check_layer"]
 
 NeckRule = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
@@ -133,11 +133,7 @@ class Scene:
         Network
             Branch conductances of Eq. 18 on ``contacts.pairs`` [S].
         """
-        if isinstance(grain_boundary, GrainBoundary) and \
-                grain_boundary.thickness > np.min(self.packing.radii):
-            raise InputError(f"the grain-boundary layer ({grain_boundary.thickness:.4g} m) is "
-                             "thicker than the smallest particle radius "
-                             f"({np.min(self.packing.radii):.4g} m); check its unit")
+        check_layer(grain_boundary, self.packing.radii)
         if isinstance(particle_law, str) and particle_law == "multicontact":
             values = multicontact.conductances(self._multicontact, conductivity=conductivity,
                                                grain_boundary=grain_boundary)
@@ -199,6 +195,40 @@ def outside_domain(packing: Packing, *, tolerance: float = TOUCH_TOLERANCE) -> n
     return np.sqrt(np.sum(excess**2, axis=1)) > reach
 
 
+def require_inside_domain(packing: Packing) -> None:
+    """Refuse a packing with particles entirely outside its domain (:func:`outside_domain`).
+
+    Raises
+    ------
+    DomainError
+        Naming the count and the first such particle: it would conduct
+        while the cross-section leaves it out (issue 10).
+    """
+    outside = outside_domain(packing)
+    if outside.any():
+        first = int(np.flatnonzero(outside)[0])
+        raise DomainError(
+            f"{int(outside.sum())} of {packing.n} particles lie entirely outside the domain "
+            f"{packing.domain!r} (first: particle {first} at "
+            f"{np.array2string(packing.centers[first], precision=6)} m): they would conduct "
+            "while the cross-section leaves them out; give a domain that holds them, or drop "
+            "them first (packing.subset(~refdem.scene.outside_domain(packing)))")
+
+
+def check_layer(grain_boundary: GrainBoundary | None, radii: np.ndarray) -> None:
+    """Refuse a grain-boundary layer thicker than the smallest particle radius (a unit slip).
+
+    Raises
+    ------
+    InputError
+        Naming both lengths in metres.
+    """
+    if isinstance(grain_boundary, GrainBoundary) and grain_boundary.thickness > np.min(radii):
+        raise InputError(f"the grain-boundary layer ({grain_boundary.thickness:.4g} m) is "
+                         "thicker than the smallest particle radius "
+                         f"({np.min(radii):.4g} m); check its unit")
+
+
 def prepare(packing: Packing, *, neck: str | NeckRule = "constant_volume", correction: bool = True,
             axis: int = 2, electrodes: tuple[np.ndarray, np.ndarray] | None = None,
             prune: bool = True) -> Scene:
@@ -238,15 +268,7 @@ def prepare(packing: Packing, *, neck: str | NeckRule = "constant_volume", corre
     if axis not in (0, 1, 2) or isinstance(axis, bool):
         raise InputError(f"axis must be 0, 1 or 2, got {axis!r}")
     rule = neck_rule(neck)
-    outside = outside_domain(packing)
-    if outside.any():
-        first = int(np.flatnonzero(outside)[0])
-        raise DomainError(
-            f"{int(outside.sum())} of {packing.n} particles lie entirely outside the domain "
-            f"{packing.domain!r} (first: particle {first} at "
-            f"{np.array2string(packing.centers[first], precision=6)} m): they would conduct "
-            "while the cross-section leaves them out; give a domain that holds them, or drop "
-            "them first (packing.subset(~refdem.scene.outside_domain(packing)))")
+    require_inside_domain(packing)
     seconds = {}
     start = time.perf_counter()
     contacts = find_contacts(packing)

@@ -41,7 +41,7 @@ from .necks import Necks, contact_necks, neck_rule
 from .network import Network
 from .packing import Box, Cylinder, Packing
 from .reduction import reduce_network
-from .scene import Scene
+from .scene import Scene, check_layer, require_inside_domain
 from .solution import DEFAULT_VOLTAGE, solve
 
 __all__ = ["ConductivityTensor", "conductivity_tensor", "inscribed_box"]
@@ -273,6 +273,7 @@ def conductivity_tensor(packing: Packing, *, conductivity: float,
         raise InputError(f"packing must be a refdem.Packing, got {type(packing).__name__}")
     conductivity = check_conductivity(conductivity)
     rule = neck_rule(neck)
+    check_layer(grain_boundary, packing.radii)
     axes = periodic_module.periodic_axes(packing, periodic)
     options: dict[str, Any] = {"voltage": voltage, "method": solver, "rtol": rtol,
                                "max_iterations": max_iterations}
@@ -283,6 +284,7 @@ def conductivity_tensor(packing: Packing, *, conductivity: float,
             raise InputError("region= applies to packings without periodic axes")
         return _periodic_tensor(packing, axes, conductivity, rule, correction, grain_boundary,
                                 particle_law, options, seconds, begin)
+    require_inside_domain(packing)
     start = time.perf_counter()
     contacts = find_contacts(packing)
     seconds["contacts"] = time.perf_counter() - start
@@ -414,8 +416,13 @@ def wants_tensor(args: Any, packing: Packing) -> bool:
     return args.axis == "all" or any(periodic_axes(packing, args.periodic))
 
 
-def run_cli(args: Any, packing: Packing, *, unit: float, version: str) -> int:
-    """``refdem conductivity --axis all`` (or a periodic packing): print the tensor."""
+def run_cli(args: Any, packing: Packing, *, unit: float, version: str,
+            warnings: tuple[str, ...] | list[str] = ()) -> int:
+    """``refdem conductivity --axis all`` (or a periodic packing): print the tensor.
+
+    ``warnings`` (from loading the file) go into ``--json``'s ``warnings`` list;
+    the caller has printed them on stderr.
+    """
     import json
 
     from .tables import jsonable
@@ -425,10 +432,9 @@ def run_cli(args: Any, packing: Packing, *, unit: float, version: str) -> int:
                          "periodic packing): electrodes are the particles touching each plane")
     if args.region is not None and args.axis != "all":
         raise InputError("--region needs --axis all")
-    layer = None
-    if args.grain_boundary is not None:
-        thickness, factor = args.grain_boundary
-        layer = GrainBoundary(thickness=thickness, factor=factor)
+    from .cli import grain_boundary_option
+
+    layer, layer_facts = grain_boundary_option(args, packing, unit)
     region = None
     if args.region is not None:
         corners = np.array(args.region) * unit
@@ -441,7 +447,7 @@ def run_cli(args: Any, packing: Packing, *, unit: float, version: str) -> int:
     source = str(packing.metadata.get("source", "bundled demo packing"))
     if args.json:
         facts = result.summary()
-        facts["source"] = source
+        facts.update(source=source, grain_boundary=layer_facts, warnings=list(warnings))
         print(json.dumps(jsonable(facts), indent=2, sort_keys=True))
     else:
         print(f"refdem {version}: {source}")

@@ -519,7 +519,7 @@ def add_parser(commands: Any) -> None:
         if action.dest == "file":  # one or more files instead of one optional
             action.nargs, action.default, action.required = "+", None, True
             action.help = "dumps (every frame) or packing files (one frame each), in order"
-        if action.dest == "timestep":
+        if action.dest in ("timestep", "clip"):  # --frame stays (argparse cannot hide a whole group)
             action.help = argparse.SUPPRESS
     parser.add_argument("--domain", choices=("auto", "box", "cylinder"), default="auto",
                         help="each frame's domain: 'cylinder' inscribed in the dump's box, "
@@ -560,9 +560,12 @@ def run_cli(args: Any) -> int:
     from .samples.progress import text_bar
     from .tables import jsonable, markdown_table
 
-    if args.timestep is not None:
-        raise InputError("refdem trajectory reads every frame; --timestep selects one frame of "
-                         "'refdem conductivity'")
+    if args.timestep is not None or args.frame is not None:
+        raise InputError("refdem trajectory reads every frame; --timestep and --frame select "
+                         "one frame of 'refdem conductivity'")
+    if args.clip:
+        raise InputError("--clip is not supported by refdem trajectory: a frame with particles "
+                         "outside its domain is refused")
     if args.electrode_layer is not None:
         raise InputError("--electrode-layer is not supported by refdem trajectory")
     unit = io.length_unit_factor(float(args.length_unit) if _is_number(args.length_unit)
@@ -580,8 +583,9 @@ def run_cli(args: Any) -> int:
         corners = np.array(args.box) * unit
         frames = (f.with_domain(Box(corners[:3], corners[3:])) for f in frames)
     layer = None
-    if args.grain_boundary is not None:
-        layer = GrainBoundary(thickness=args.grain_boundary[0], factor=args.grain_boundary[1])
+    if args.grain_boundary is not None:  # THICKNESS in the file's unit, as for conductivity
+        layer = GrainBoundary(thickness=args.grain_boundary[0] * unit,
+                              factor=args.grain_boundary[1])
     model = {"conductivity": args.conductivity, "neck": args.neck,
              "correction": not args.no_correction, "grain_boundary": layer,
              "particle_law": args.particle_law, "axis": "xyz".index(args.axis),

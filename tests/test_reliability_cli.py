@@ -91,6 +91,10 @@ def test_the_api_refuses_particles_outside_their_domain():
     packing = lattice.packing.with_domain(refdem.Cylinder(15e-6, 0, 60e-6))
     with pytest.raises(DomainError, match="lie entirely outside the domain"):
         refdem.prepare(packing)
+    # The tensor applies the same rule (it finds its own contacts, without prepare).
+    with pytest.raises(DomainError, match="lie entirely outside the domain"):
+        refdem.conductivity_tensor(packing.with_domain(refdem.Box([0, 0, 0], [20e-6] * 3)),
+                                   conductivity=9.8e5)
     # Spheres crossing the domain's surface belong to it (the electrode rule counts them).
     assert not refdem.scene.outside_domain(refdem.data.demo_packing()).any()
 
@@ -134,6 +138,23 @@ def test_grain_boundary_thickness_is_in_the_file_unit_and_bounded(tmp_path, caps
     help_text = refdem.cli.build_parser()._subparsers._group_actions[0].choices[
         "conductivity"].format_help()
     assert "thickness in the file's length unit" in " ".join(help_text.split())
+    # --axis all reads THICKNESS in the same unit (it was taken in metres there) and
+    # refuses the same layers; the tensor API refuses them too.
+    status, out, _ = run([*base, "--axis", "all", "--grain-boundary", "0.2", "0.1"], capsys)
+    assert status == 0
+    facts = json.loads(out)
+    assert_allclose(facts["grain_boundary"]["thickness"], 0.2e-6, rtol=1e-15)
+    tensor = refdem.conductivity_tensor(packing, conductivity=9.8e5, solver="direct",
+                                        grain_boundary=refdem.GrainBoundary(thickness=0.2e-6,
+                                                                            factor=0.1))
+    assert_allclose([facts["tensor"][i][i] for i in range(3)], np.diag(tensor.tensor),
+                    rtol=SAME_RTOL)
+    assert_allclose(tensor.tensor[2, 2], api.value, rtol=SAME_RTOL)
+    status, _, err = run([*base, "--axis", "all", "--grain-boundary", "6", "0.1"], capsys)
+    assert status == 2 and "smallest particle radius 5.5 um" in one_error_line(err)
+    with pytest.raises(InputError, match="thicker than the smallest particle radius"):
+        refdem.conductivity_tensor(packing, conductivity=9.8e5, grain_boundary=refdem.GrainBoundary(
+            thickness=6e-6, factor=0.1))
 
 
 def test_length_unit_text_goes_to_the_io_rule(tmp_path, capsys):

@@ -172,6 +172,25 @@ def test_cli_trajectory_on_a_dump_and_a_yade_series(pressed, tmp_path, capsys):
     assert_allclose([row["kappa"] for row in table], alone.value, rtol=WARM_RTOL)
     with pytest.raises(SystemExit):
         main(["trajectory"])
+    # --grain-boundary THICKNESS is in the file's unit here too (as for conductivity):
+    # the same frames in micrometres with the layer in micrometres give the same kappa
+    um = tmp_path / "um_0.txt"
+    um.write_text("#format x_y_z_r\n" + "".join(
+        f"{x * 1e6!r} {y * 1e6!r} {z * 1e6!r} {r * 1e6!r}\n" for (x, y, z), r in
+        zip(snapshots[-1].centers.tolist(), snapshots[-1].radii.tolist(), strict=True)))
+    um_paths = [str(um)]
+    layer = refdem.GrainBoundary(thickness=0.23e-6, factor=0.16)
+    expected = refdem.effective_conductivity(snapshots[-1], conductivity=KAPPA,
+                                             grain_boundary=layer).value
+    assert main(["trajectory", *um_paths, "--json", "--quiet", "--length-unit", "um",
+                 "--cylinder", repr(domain.radius * 1e6), "0", repr(domain.z_max * 1e6),
+                 "--grain-boundary", "0.23", "0.16"]) == 0
+    table = json.loads(capsys.readouterr().out)["frames"]
+    assert_allclose(table[0]["kappa"], expected, rtol=WARM_RTOL)
+    # one-frame selectors and --clip do not apply to a whole trajectory
+    for option in (["--frame", "0"], ["--clip"]):
+        assert main(["trajectory", *um_paths, "--quiet", *option]) == 2
+        assert "refdem trajectory" in capsys.readouterr().err
 
 
 def test_periodic_frames_are_homogenised():
