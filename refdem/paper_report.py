@@ -75,6 +75,14 @@ def study_warnings(study: Study) -> list[str]:
                                                         "kappa_eff")
         lines += bound_warnings(s.kappa_gb, b, what=f"sample {s.sample}, calibrated grain "
                                                      "boundary: kappa_eff")
+    for model in study.models[1:]:
+        for s, b in zip(model.samples, bounds, strict=True):
+            lines += bound_warnings(s.kappa_no_gb, b, what=f"{model.particle_law} model, sample "
+                                                            f"{s.sample}, no grain boundary: kappa_eff")
+            if model.calibration is not None:
+                lines += bound_warnings(s.kappa_gb, b, what=f"{model.particle_law} model, sample "
+                                                             f"{s.sample}, calibrated grain "
+                                                             "boundary: kappa_eff")
     for row in study.ablations:
         for name, values in (("no grain boundary", row.kappa_no_gb),
                              ("recalibrated grain boundary", row.kappa_gb or ())):
@@ -154,7 +162,7 @@ def summary(study: Study) -> dict[str, Any]:
         "ablations": ablations,
         "explicit": explicit,
         "necks": necks,
-        "models": [_model_summary(m) for m in study.models],
+        "models": [_model_summary(m, sample_bounds(study)) for m in study.models],
         "continuum_boxes": continuum_boxes(),
         "seconds": study.seconds,
     })
@@ -177,21 +185,30 @@ def continuum_boxes() -> list[dict[str, Any]]:
     return [row for row in rows if row["family"] == "snapshot box"]
 
 
-def _model_summary(model) -> dict[str, Any]:
+def _model_summary(model, bounds) -> dict[str, Any]:
     cal = model.calibration
     if cal is None:
         return {"name": model.name, "particle_law": model.particle_law, "note": model.note,
                 "samples": [{"sample": s.sample, "kappa_no_gb": s.kappa_no_gb,
-                             "rel_error_no_gb": s.rel_error_no_gb, "kappa_interior_no_gb": k}
-                            for s, k in zip(model.samples, model.kappa_interior, strict=True)],
+                             "rel_error_no_gb": s.rel_error_no_gb, "kappa_interior_no_gb": k,
+                             "hashin_shtrikman_upper": b["hashin_shtrikman_upper"],
+                             "above_hashin_shtrikman": {
+                                 "no_gb": s.kappa_no_gb > b["hashin_shtrikman_upper"]},
+                             "above_bulk": {"no_gb": s.kappa_no_gb > b["bulk"]}}
+                            for s, k, b in zip(model.samples, model.kappa_interior, bounds,
+                                               strict=True)],
                 "calibration": None, "max_validation_error": None}
     return {
         "name": model.name, "particle_law": model.particle_law,
         "samples": [{"sample": s.sample, "kappa_no_gb": s.kappa_no_gb, "kappa_gb": s.kappa_gb,
                      "rel_error": s.rel_error, "rel_error_no_gb": s.rel_error_no_gb,
                      "role": s.role, "kappa_interior_no_gb": k,
-                     "hashin_shtrikman_upper": float(hashin_shtrikman_upper(s.porosity))}
-                    for s, k in zip(model.samples, model.kappa_interior, strict=True)],
+                     "hashin_shtrikman_upper": b["hashin_shtrikman_upper"],
+                     "above_hashin_shtrikman": {"no_gb": s.kappa_no_gb > b["hashin_shtrikman_upper"],
+                                                "gb": s.kappa_gb > b["hashin_shtrikman_upper"]},
+                     "above_bulk": {"no_gb": s.kappa_no_gb > b["bulk"],
+                                    "gb": s.kappa_gb > b["bulk"]}}
+                    for s, k, b in zip(model.samples, model.kappa_interior, bounds, strict=True)],
         "calibration": {"eps_over_delta": cal.eps_over_delta, "eps": cal.eps,
                         "delta_gb": cal.delta_gb, "kappa_at_paper_pair": cal.kappa_at_paper_pair,
                         "solves": cal.solves},
@@ -222,17 +239,19 @@ def headline(study: Study) -> str:
         marked |= "*" in no_gb + gb
         lines.append(f"{s.sample:>6} {s.porosity:>9.4f} {s.kappa_experiment:>11.4g} "
                      f"{no_gb:>11} {gb:>11} {s.rel_error:>+8.2%}  {s.role}")
-    if marked:
-        lines.append("* above the Hashin-Shtrikman upper bound for the sample's porosity (union "
-                     "of the spheres), ** above the bulk conductivity: physically impossible")
     for model in study.models[1:]:
         if model.calibration is None:
             lines.append(f"{model.particle_law} model: not calibrated ({model.note})")
             continue
         errors = ", ".join(f"{s.rel_error:+.1%}" for s in model.samples)
-        no_gb = ", ".join(f"{s.kappa_no_gb:.4g}" for s in model.samples)
+        no_gb = ", ".join(mark(s.kappa_no_gb, b)
+                          for s, b in zip(model.samples, sample_bounds(study), strict=True))
+        marked |= "*" in no_gb
         lines.append(f"{model.particle_law} model: no gb {no_gb} S/m; eps/delta_gb = "
                      f"{model.calibration.eps_over_delta:.4g} 1/m; errors with gb {errors}")
+    if marked:
+        lines.append("* above the Hashin-Shtrikman upper bound for the sample's porosity (union "
+                     "of the spheres), ** above the bulk conductivity: physically impossible")
     cal = study.calibration
     lines.append(f"calibrated on sample 2: eps/delta_gb = {cal.eps_over_delta:.4g} 1/m "
                  f"(eps = {cal.eps:.3f} at delta_gb = {cal.delta_gb * 1e6:.2f} um; the paper: "
@@ -343,7 +362,40 @@ def _plausibility(data: dict[str, Any]) -> list[str]:
              "contacts Z such half-particles, which over-counts its conducting volume when the "
              "necks are large (the grain-boundary-fraction correction limits the neck radii "
              "only). In the calibration the grain-boundary resistance absorbs the excess.")
-    return ["## Plausibility", "", text, ""]
+    return ["## Plausibility", "", text, ""] + _model_plausibility(data)
+
+
+def _model_plausibility(data: dict[str, Any]) -> list[str]:
+    """The same check for the other models of the study (``data["models"][1:]``)."""
+    out = []
+    for model in (data.get("models") or [])[1:]:
+        above = [s for s in model["samples"] if s.get("above_hashin_shtrikman", {}).get("no_gb")]
+        if not above:
+            out += [f"The {model['particle_law']} model stays below the bound without grain "
+                    "boundary on every sample.", ""]
+            continue
+        table = {s["sample"]: s["porosity"] for s in data["samples"]}
+        beyond = [s["sample"] for s in model["samples"]
+                  if s["kappa_no_gb"] > hashin_shtrikman_upper(table[s["sample"]])]
+        generous = ("even above the bound at the table's sum-of-spheres porosity (the most "
+                    "generous one: that solid keeps every overlap lens) for sample(s) "
+                    + ", ".join(map(str, beyond))) if beyond else (
+                    "below the bound at the table's sum-of-spheres porosity (the most generous "
+                    "one) on every sample")
+        out += [f"**The {model['particle_law']} model exceeds it too** without grain boundary, "
+                "for sample(s) " + ", ".join(
+                    f"{s['sample']} ({s['kappa_no_gb'] / s['hashin_shtrikman_upper']:.2f} x)"
+                    for s in above)
+                + f"; {generous}: physically impossible for the solid this study models. "
+                "Measured against "
+                "the continuum of the same solid (docs/continuum.md), the model is -1 to +8 % off "
+                "on the union of the spheres, but 5-13 % above (17-19 % on narrow size "
+                "distributions) on the union plus the constant-volume fills, the neck rule of "
+                "this study; the fills lower the solid's "
+                "porosity below the union's (they return part of the overlap lenses), which "
+                "raises the true bound, but not by enough for every sample. The model is "
+                "validated on geometric necks, not on constant-volume ones.", ""]
+    return out
 
 
 def markdown(study: Study, data: dict[str, Any], *, title: bool = True,

@@ -55,7 +55,9 @@ How to read it:
   paper's network over-counts the solid's conduction by 15-60 % on these
   packings, so its calibrated grain boundary absorbs that excess as well;
   the multicontact model is within -1 to +8 % of the continuum on the union
-  of the spheres (+5 to +13 % with the constant-volume fills).  The section
+  of the spheres (+5 to +13 % with the constant-volume fills), and on the
+  study's constant-volume necks it exceeds the Hashin-Shtrikman bound of all
+  four samples (section "Plausibility"): it is not a fix for those necks.  The section
   "The paper's model and the multicontact model" says what the grain
   boundary still has to explain once the network is closer to the solid.
 - **Samples.** The paper's samples come from a thermo-mechanical sintering

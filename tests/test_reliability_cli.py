@@ -389,6 +389,15 @@ def test_paper_writes_a_complete_folder_and_flags_impossible_values(tmp_path, ca
         above = s.kappa_no_gb > entry["hashin_shtrikman_upper"]
         assert entry["above_hashin_shtrikman"]["no_gb"] == above
         assert (f"{s.kappa_no_gb:.4g}*" in stdout) == above
+    # the other models (multicontact) are held to the same bounds, flags and warnings
+    assert len(tiny_study.models) == len(data["models"]) >= 2
+    for model, entry in zip(tiny_study.models[1:], data["models"][1:], strict=True):
+        for s, row, sample in zip(model.samples, entry["samples"], data["samples"], strict=True):
+            assert row["hashin_shtrikman_upper"] == sample["hashin_shtrikman_upper"]
+            above = s.kappa_no_gb > sample["hashin_shtrikman_upper"]
+            assert row["above_hashin_shtrikman"]["no_gb"] == above
+            assert any(line.startswith(f"{model.particle_law} model, sample {s.sample}, no grain")
+                       for line in flagged) == (above or s.kappa_no_gb > 9.8e5)
 
 
 def test_paper_flags_the_dense_snapshots_in_its_headline(capsys):
@@ -401,6 +410,23 @@ def test_paper_flags_the_dense_snapshots_in_its_headline(capsys):
     assert any("bulk conductivity" in line for line in densest.warnings)
     text = str(densest)
     assert "WARNING" in text and "Hashin-Shtrikman" in text
+
+
+def test_the_multicontact_model_is_flagged_on_constant_volume_necks():
+    """The multicontact model on the paper's necks (constant volume, correction) exceeds the
+    Hashin-Shtrikman bound of snapshot 3 even at the table's sum-of-spheres porosity, the most
+    generous one (docs/paper.md, Plausibility): it must carry the warning, not hide it."""
+    from refdem.samples.snapshots import paper_snapshots
+
+    scene = refdem.prepare(paper_snapshots()[2])
+    result = scene.effective_conductivity(conductivity=9.8e5, particle_law="multicontact")
+    generous = 9.8e5 * 2 * (1 - 0.106) / (2 + 0.106)  # Table 1's porosity of sample 3
+    assert result.value > generous
+    assert any("Hashin-Shtrikman" in line for line in result.warnings)
+    # on the union's own (geometric) necks, where it was validated, it stays below
+    union = refdem.prepare(paper_snapshots()[2], neck="geometric").effective_conductivity(
+        conductivity=9.8e5, particle_law="multicontact")
+    assert not union.warnings
 
 
 def test_conductivity_warns_above_the_bounds(tmp_path, capsys):
