@@ -9,9 +9,9 @@ and reports wall and CPU time (all threads) and kappa_eff.
 
 Usage::
 
-    python bench/bench_baseline.py [--base REF] [--quick]
+    python bench/bench_baseline.py [--base REF] [--quick] [--name STEM]
 
-Writes ``bench/results/bench_baseline[_quick].json`` (and ``.md``).
+Writes ``bench/results/bench_baseline[_quick].json`` (and ``.md``), or ``STEM`` with ``--name``.
 """
 
 from __future__ import annotations
@@ -56,12 +56,14 @@ def main(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", default=None, help="git ref (default: merge base with main)")
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--name", default="bench_baseline",
+                        help="results file stem in bench/results/ (default bench_baseline)")
     args = parser.parse_args(argv)
     base = args.base or subprocess.run(["git", "merge-base", "HEAD", "main"], cwd=C.ROOT,
                                        capture_output=True, text=True, check=True).stdout.strip()
     base = subprocess.run(["git", "rev-parse", "--short", base], cwd=C.ROOT, capture_output=True,
                           text=True, check=True).stdout.strip()
-    report = C.Report("bench_baseline", argv)
+    report = C.Report(args.name, argv)
     report.data["machine"] = C.machine_info()
     report.data["base"] = base
     report.section("Machine", C.machine_table(report.data["machine"]))

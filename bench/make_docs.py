@@ -27,6 +27,12 @@ SECTIONS = (
     ("bench_baseline", "Against main before issue 11, in the same run",
      "`bench/bench_baseline.py`: the pipeline of this branch against the commit it started "
      "from, alternating fresh processes so that both see the same load."),
+    ("bench_check_cost", "What checking every solution costs (issue 10), in the same run",
+     "`bench/bench_baseline.py --base e23990e --name bench_check_cost`: the pipeline with "
+     "issue 10's solution check and contraction (`refdem.check`, `refdem.contraction`; "
+     "the contraction skipped where round-off cannot reach rtol / 100) against main just "
+     "before it was merged, alternating fresh processes. The other tables on this page "
+     "were measured before that merge."),
     ("bench_scale", "End to end from 10^5 to 10^7 particles",
      "`bench/bench_scale.py`: one fresh process per size, the cost exponent in N "
      "(issue 11: 10^7 within 2 minutes and 16 GB, exponent <= 1.1 from 10^5 to 10^7)."),
