@@ -404,3 +404,18 @@ def test_a_free_node_merged_into_an_electrode_is_refined_to_the_end(method):
     assert_allclose(solution.potentials, [float(v) for v in potentials], rtol=tolerance)
     assert_allclose(solution.current, float(i_top), rtol=tolerance)
     assert_allclose(solution.branch_currents(), [float(c) for c in currents], rtol=tolerance)
+
+
+def test_strong_clusters_with_node_ids_beyond_int32_products():
+    # labels * n overflowed int32 once n * n > 2^31 (a 10^6-particle packing crashed):
+    # the same small network placed at the end of 60,000 nodes (59995 * 60000 wraps to a
+    # negative int32) must merge the same way.
+    pairs = np.array([[0, 1], [1, 2], [2, 3], [3, 4]])
+    conductances = np.array([1e9, 1.0, 1e9, 1.0])  # strong branches at the top electrode
+    small = strong_clusters(pairs, conductances, 5, [0], [4])
+    n = 60_000
+    shift = n - 5
+    large = strong_clusters(pairs + shift, conductances, n, [shift], [shift + 4])
+    assert np.array_equal(large[shift:] - shift, small)
+    assert np.array_equal(large[:shift], np.arange(shift))
+    assert list(small) == [0, 0, 2, 2, 4]  # {0, 1} into the top, {2, 3} merged
