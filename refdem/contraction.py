@@ -66,6 +66,9 @@ LEVELS_PER_DECADE = 4
 #: the contrast max K / min K, could reach this share of the accuracy asked for
 #: (:func:`needed`) [-].
 ROUNDOFF_SHARE = 0.01
+#: :meth:`Contraction.refine` stops when a step changes the currents and the power by
+#: less than this, relative to the current (20 eps: round-off) [-].
+REFINE_TOLERANCE = 20 * float(np.finfo(float).eps)
 #: Steps of :meth:`Contraction.refine` at most; each gains log10(CONTRACTION_RATIO) digits [-].
 MAX_REFINEMENTS = 12
 #: Refinement solves with a sparse LU up to this many unknowns, above with Jacobi-CG [-].
@@ -229,8 +232,11 @@ class Contraction:
         the loop stops once that and the step's change of the electrode
         currents and ``P / dV`` are at most ``tolerance`` times the current
         (a set that holds an electrode node has no coarse unknown, so only the
-        currents show its steps converging), when they stop shrinking
-        (round-off), or after :data:`MAX_REFINEMENTS` steps.  The error shrinks by about ``E(C) / theta <= 1 /
+        currents show its steps converging), for an iterative method also when
+        they stop shrinking, or after :data:`MAX_REFINEMENTS` steps.  After a
+        direct solve (``tolerance = 0``) the solver's residual is removed as
+        well (iterative refinement) and the loop runs to
+        :data:`REFINE_TOLERANCE`.  The error shrinks by about ``E(C) / theta <= 1 /
         CONTRACTION_RATIO`` per step.
 
         Parameters
@@ -282,7 +288,9 @@ class Contraction:
                              np.sum(flow**2 / k) / system.voltage])
 
         flow, net = out_currents()
-        solver_residual = coarse_residual(net)
+        # An iterative method's own residual (its rtol) is kept; after a direct solve it is
+        # round-off, and removing it too is iterative refinement of the coarse solve.
+        solver_residual = coarse_residual(net) if tolerance > 0 else 0.0
         last = measures(flow, net)
         steps, change, previous = 0, np.inf, np.inf
         while steps < MAX_REFINEMENTS:
@@ -304,7 +312,8 @@ class Contraction:
             now = measures(flow, net)
             change = max(effect, float(np.max(np.abs(now - last)) / max(abs(now[2]), 1e-300)))
             last = now
-            if change <= tolerance or not change < 0.5 * previous:
+            if change <= max(tolerance, REFINE_TOLERANCE) or (
+                    tolerance > 0 and not change < 0.5 * previous):
                 break
             previous = change
         power = float(np.sum(flow**2 / k))
