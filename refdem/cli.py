@@ -175,13 +175,14 @@ def _load(args: argparse.Namespace) -> tuple[Packing, list[str], dict[str, Any]]
     return packing, warnings, facts
 
 
-def grain_boundary_option(args: argparse.Namespace, packing: Packing, unit: float
+def grain_boundary_option(args: argparse.Namespace, packing: Packing | None, unit: float
                           ) -> tuple[GrainBoundary | None, dict[str, Any] | None]:
     """The layer of ``--grain-boundary THICKNESS FACTOR`` (THICKNESS in the file's unit).
 
     Returns the layer (None without the option) and its facts for ``--json``
     (SI). Shared by every command that takes the option, so that its unit is
-    the same everywhere.
+    the same everywhere. Without a ``packing`` (a trajectory, read frame by
+    frame) the radius check is left to each frame's :func:`refdem.scene.check_layer`.
 
     Raises
     ------
@@ -192,7 +193,7 @@ def grain_boundary_option(args: argparse.Namespace, packing: Packing, unit: floa
         return None, None
     thickness, factor = args.grain_boundary
     layer = GrainBoundary(thickness=thickness * unit, factor=factor)
-    smallest = float(np.min(packing.radii))
+    smallest = float(np.min(packing.radii)) if packing is not None else math.inf
     if layer.thickness > smallest:
         raise InputError(f"--grain-boundary thickness {thickness:g} {args.length_unit} "
                          f"(= {layer.thickness:.4g} m) is larger than the smallest particle "

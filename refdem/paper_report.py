@@ -131,9 +131,7 @@ def summary(study: Study) -> dict[str, Any]:
             "role": s.role, "porosity_union": b["porosity"],
             "porosity_union_error": b["porosity_error"],
             "hashin_shtrikman_upper": b["hashin_shtrikman_upper"],
-            "above_hashin_shtrikman": {"no_gb": s.kappa_no_gb > b["hashin_shtrikman_upper"],
-                                       "gb": s.kappa_gb > b["hashin_shtrikman_upper"]},
-            "above_bulk": {"no_gb": s.kappa_no_gb > b["bulk"], "gb": s.kappa_gb > b["bulk"]},
+            **_bound_flags(b, no_gb=s.kappa_no_gb, gb=s.kappa_gb),
             "n_particles": s.n_particles, "n_contacts": s.n_contacts, "n_removed": s.n_removed,
             "n_capped_necks": s.n_capped_necks, "n_corrected_particles": s.n_corrected_particles,
             "conservation": s.conservation,
@@ -185,6 +183,13 @@ def continuum_boxes() -> list[dict[str, Any]]:
     return [row for row in rows if row["family"] == "snapshot box"]
 
 
+def _bound_flags(bounds: dict[str, float | None], **values: float) -> dict[str, dict[str, bool]]:
+    """``above_hashin_shtrikman`` and ``above_bulk`` of each named kappa (``no_gb=``, ``gb=``)."""
+    hs, bulk = bounds["hashin_shtrikman_upper"], bounds["bulk"]
+    return {"above_hashin_shtrikman": {k: hs is not None and v > hs for k, v in values.items()},
+            "above_bulk": {k: v > bulk for k, v in values.items()}}
+
+
 def _model_summary(model, bounds) -> dict[str, Any]:
     cal = model.calibration
     if cal is None:
@@ -192,9 +197,7 @@ def _model_summary(model, bounds) -> dict[str, Any]:
                 "samples": [{"sample": s.sample, "kappa_no_gb": s.kappa_no_gb,
                              "rel_error_no_gb": s.rel_error_no_gb, "kappa_interior_no_gb": k,
                              "hashin_shtrikman_upper": b["hashin_shtrikman_upper"],
-                             "above_hashin_shtrikman": {
-                                 "no_gb": s.kappa_no_gb > b["hashin_shtrikman_upper"]},
-                             "above_bulk": {"no_gb": s.kappa_no_gb > b["bulk"]}}
+                             **_bound_flags(b, no_gb=s.kappa_no_gb)}
                             for s, k, b in zip(model.samples, model.kappa_interior, bounds,
                                                strict=True)],
                 "calibration": None, "max_validation_error": None}
@@ -204,10 +207,7 @@ def _model_summary(model, bounds) -> dict[str, Any]:
                      "rel_error": s.rel_error, "rel_error_no_gb": s.rel_error_no_gb,
                      "role": s.role, "kappa_interior_no_gb": k,
                      "hashin_shtrikman_upper": b["hashin_shtrikman_upper"],
-                     "above_hashin_shtrikman": {"no_gb": s.kappa_no_gb > b["hashin_shtrikman_upper"],
-                                                "gb": s.kappa_gb > b["hashin_shtrikman_upper"]},
-                     "above_bulk": {"no_gb": s.kappa_no_gb > b["bulk"],
-                                    "gb": s.kappa_gb > b["bulk"]}}
+                     **_bound_flags(b, no_gb=s.kappa_no_gb, gb=s.kappa_gb)}
                     for s, k, b in zip(model.samples, model.kappa_interior, bounds, strict=True)],
         "calibration": {"eps_over_delta": cal.eps_over_delta, "eps": cal.eps,
                         "delta_gb": cal.delta_gb, "kappa_at_paper_pair": cal.kappa_at_paper_pair,

@@ -37,7 +37,8 @@ from .solution import DEFAULT_VOLTAGE, solve
 if TYPE_CHECKING:
     from .effective import Effective
 
-__all__ = ["Scene", "prepare", "outside_domain", "require_inside_domain", "check_layer"]
+__all__ = ["Scene", "prepare", "outside_domain", "require_inside_domain", "check_layer",
+           "contacts_and_necks"]
 
 NeckRule = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
@@ -229,6 +230,27 @@ def check_layer(grain_boundary: GrainBoundary | None, radii: np.ndarray) -> None
                          f"({np.min(radii):.4g} m); check its unit")
 
 
+def contacts_and_necks(packing: Packing, rule: NeckRule, correction: bool,
+                       seconds: dict[str, float]) -> tuple[Contacts, Necks]:
+    """The geometry stages every entry point shares: domain rule, contacts, necks.
+
+    Refuses particles outside the domain (:func:`require_inside_domain`) and a
+    packing without contacts; records ``seconds["contacts"]`` and
+    ``seconds["necks"]`` [s].
+    """
+    require_inside_domain(packing)
+    start = time.perf_counter()
+    contacts = find_contacts(packing)
+    seconds["contacts"] = time.perf_counter() - start
+    if len(contacts) == 0:
+        raise NoContactsError(f"no two of the {packing.n} particles overlap: there is no network")
+    start = time.perf_counter()
+    necks = contact_necks(contacts.pairs, contacts.overlaps, packing.radii, neck=rule,
+                          correction=correction)
+    seconds["necks"] = time.perf_counter() - start
+    return contacts, necks
+
+
 def prepare(packing: Packing, *, neck: str | NeckRule = "constant_volume", correction: bool = True,
             axis: int = 2, electrodes: tuple[np.ndarray, np.ndarray] | None = None,
             prune: bool = True) -> Scene:
@@ -268,17 +290,8 @@ def prepare(packing: Packing, *, neck: str | NeckRule = "constant_volume", corre
     if axis not in (0, 1, 2) or isinstance(axis, bool):
         raise InputError(f"axis must be 0, 1 or 2, got {axis!r}")
     rule = neck_rule(neck)
-    require_inside_domain(packing)
-    seconds = {}
-    start = time.perf_counter()
-    contacts = find_contacts(packing)
-    seconds["contacts"] = time.perf_counter() - start
-    if len(contacts) == 0:
-        raise NoContactsError(f"no two of the {packing.n} particles overlap: there is no network")
-    start = time.perf_counter()
-    necks = contact_necks(contacts.pairs, contacts.overlaps, packing.radii, neck=rule,
-                          correction=correction)
-    seconds["necks"] = time.perf_counter() - start
+    seconds: dict[str, float] = {}
+    contacts, necks = contacts_and_necks(packing, rule, correction, seconds)
     start = time.perf_counter()
     if electrodes is None:
         top, bottom = touching(packing, axis=axis)

@@ -31,17 +31,17 @@ from typing import Any
 import numpy as np
 
 from .conductance import GrainBoundary, ParticleLaw, check_conductivity
-from .contacts import Contacts, find_contacts
+from .contacts import Contacts
 from .effective import Effective
 from .electrodes import touching
-from .errors import InputError, NoContactsError
+from .errors import InputError
 from .explicit import ExplicitOptions
 from .multicontact import contact_conductances
-from .necks import Necks, contact_necks, neck_rule
+from .necks import Necks, neck_rule
 from .network import Network
 from .packing import Box, Cylinder, Packing
 from .reduction import reduce_network
-from .scene import Scene, check_layer, require_inside_domain
+from .scene import Scene, check_layer, contacts_and_necks
 from .solution import DEFAULT_VOLTAGE, solve
 
 __all__ = ["ConductivityTensor", "conductivity_tensor", "inscribed_box"]
@@ -284,21 +284,14 @@ def conductivity_tensor(packing: Packing, *, conductivity: float,
             raise InputError("region= applies to packings without periodic axes")
         return _periodic_tensor(packing, axes, conductivity, rule, correction, grain_boundary,
                                 particle_law, options, seconds, begin)
-    require_inside_domain(packing)
+    contacts, necks = contacts_and_necks(packing, rule, correction, seconds)
     start = time.perf_counter()
-    contacts = find_contacts(packing)
-    seconds["contacts"] = time.perf_counter() - start
-    if len(contacts) == 0:
-        raise NoContactsError(f"no two of the {packing.n} particles overlap: there is no network")
-    start = time.perf_counter()
-    necks = contact_necks(contacts.pairs, contacts.overlaps, packing.radii, neck=rule,
-                          correction=correction)
     values = contact_conductances(contacts.pairs, packing.centers[contacts.pairs[:, 1]]
                                   - packing.centers[contacts.pairs[:, 0]], packing.radii,
                                   necks.neck_radii, conductivity=conductivity, law=particle_law,
                                   grain_boundary=grain_boundary)
     network = Network(contacts.pairs, values, packing.n)
-    seconds["necks"] = time.perf_counter() - start
+    seconds["necks"] += time.perf_counter() - start  # with the conductances, as before
     tensor = np.full((3, 3), np.nan)
     results: dict[str, Effective] = {}
 

@@ -582,10 +582,9 @@ def run_cli(args: Any) -> int:
     elif args.box is not None:
         corners = np.array(args.box) * unit
         frames = (f.with_domain(Box(corners[:3], corners[3:])) for f in frames)
-    layer = None
-    if args.grain_boundary is not None:  # THICKNESS in the file's unit, as for conductivity
-        layer = GrainBoundary(thickness=args.grain_boundary[0] * unit,
-                              factor=args.grain_boundary[1])
+    from .cli import grain_boundary_option
+
+    layer, _ = grain_boundary_option(args, None, unit)  # THICKNESS in the file's unit
     model = {"conductivity": args.conductivity, "neck": args.neck,
              "correction": not args.no_correction, "grain_boundary": layer,
              "particle_law": args.particle_law, "axis": "xyz".index(args.axis),

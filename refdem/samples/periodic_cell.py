@@ -29,7 +29,7 @@ from ..errors import InputError
 from ..packing import Box, Packing
 from ..periodic import image_pairs
 from .psd import NIAL_PSD, SizeDistribution
-from .relax import relax
+from .relax import pair_forces, relax
 
 __all__ = ["periodic_cell"]
 
@@ -71,19 +71,7 @@ class _PeriodicForces:
             self.rebuild(x)
         i, j = self.i, self.j
         delta = x[j] + self.offset - x[i]
-        d = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-        h = self.r_sum - d
-        active = np.flatnonzero(h > 0)
-        f = np.zeros_like(x)
-        scale = 0.0
-        if active.size:
-            magnitude = self.k[active] * h[active]
-            push = (magnitude / d[active])[:, None] * delta[active]
-            ia, ja = i[active], j[active]
-            for c in range(3):
-                f[:, c] = np.bincount(ja, push[:, c], minlength=self.n) - np.bincount(
-                    ia, push[:, c], minlength=self.n)
-            scale = float(np.median(magnitude))
+        f, h, scale = pair_forces(delta, self.r_sum, self.k, i, j, self.n)
         return f, h, np.zeros(self.n), scale
 
 

@@ -180,22 +180,36 @@ class _Forces:
             self.rebuild(x)
         i, j = self.i, self.j
         delta = x[j] - x[i]
-        d = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-        h = self.r_sum - d
-        active = np.flatnonzero(h > 0)
-        f = np.zeros_like(x)
-        scale = 0.0
-        if active.size:
-            magnitude = self.k[active] * h[active]
-            push = (magnitude / d[active])[:, None] * delta[active]
-            ia, ja = i[active], j[active]
-            for c in range(3):
-                f[:, c] = np.bincount(ja, push[:, c], minlength=self.n) - np.bincount(
-                    ia, push[:, c], minlength=self.n)
-            scale = float(np.median(magnitude))
+        f, h, scale = pair_forces(delta, self.r_sum, self.k, i, j, self.n)
         depth, wall_force = self.walls.overlaps(x, self.r)
         f += self.wall_k[:, None] * wall_force
         return f, h, depth, scale
+
+
+def pair_forces(delta: np.ndarray, r_sum: np.ndarray, k: np.ndarray, i: np.ndarray,
+                j: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """Linear repulsion of overlapping pairs: forces, overlaps and the median force.
+
+    ``delta = x[j] - x[i]`` (plus a periodic image offset) [m]; a pair with
+    overlap ``h = r_sum - |delta| > 0`` pushes ``j`` away from ``i`` by
+    ``k h`` along ``delta`` and ``i`` by the opposite.  Returns the forces on
+    the ``n`` particles, ``h`` of every pair and the median ``k h`` over the
+    overlapping pairs (0 if none).
+    """
+    d = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+    h = r_sum - d
+    active = np.flatnonzero(h > 0)
+    f = np.zeros((n, delta.shape[1]), dtype=delta.dtype)
+    scale = 0.0
+    if active.size:
+        magnitude = k[active] * h[active]
+        push = (magnitude / d[active])[:, None] * delta[active]
+        ia, ja = i[active], j[active]
+        for c in range(3):
+            f[:, c] = np.bincount(ja, push[:, c], minlength=n) - np.bincount(
+                ia, push[:, c], minlength=n)
+        scale = float(np.median(magnitude))
+    return f, h, scale
 
 
 def relax(x: np.ndarray, r: np.ndarray, walls: Walls, *, tolerance: float = 0.0,
