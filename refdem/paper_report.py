@@ -365,6 +365,36 @@ def _plausibility(data: dict[str, Any]) -> list[str]:
     return ["## Plausibility", "", text, ""] + _model_plausibility(data)
 
 
+def _continuum_ranges(law: str) -> str:
+    """How far ``law``'s network is from the continuum on the random packings, from the file.
+
+    Read from ``docs/continuum_comparison_results.json`` (union, and union plus
+    constant-volume fills), so the sentence follows the comparison; empty where
+    the file is absent.
+    """
+    if not CONTINUUM_COMPARISON.is_file():
+        return ""
+    rows = [r for r in json.loads(CONTINUUM_COMPARISON.read_text())
+            if r["family"] in ("snapshot box", "held-out nial", "held-out narrow")]
+
+    def span(selected: list[dict[str, Any]], solid: str, networks: str, neck: str) -> str:
+        ratios = [100 * (r[networks][f"{law}, {neck} neck"] / r[solid] - 1) for r in selected
+                  if r.get(solid) is not None and f"{law}, {neck} neck" in r.get(networks, {})]
+        return f"{min(ratios):+.0f} to {max(ratios):+.0f} %" if ratios else "not compared"
+
+    narrow = [r for r in rows if r["family"] == "held-out narrow"]
+    others = [r for r in rows if r["family"] != "held-out narrow"]
+    return ("Measured against the continuum of the same solid on the random packings "
+            f"(docs/continuum.md), the model is {span(rows, 'continuum_union', 'networks', 'geometric')} "
+            "off on the union of the spheres, but "
+            f"{span(others, 'continuum_fills', 'fill_networks', 'constant-volume')} "
+            f"({span(narrow, 'continuum_fills', 'fill_networks', 'constant-volume')} on the narrow "
+            "size distribution) on the union plus the constant-volume fills, the neck rule of "
+            "this study; the fills lower the solid's porosity below the union's (they return "
+            "part of the overlap lenses), which raises the true bound, but not by enough for "
+            "every sample. ")
+
+
 def _model_plausibility(data: dict[str, Any]) -> list[str]:
     """The same check for the other models of the study (``data["models"][1:]``)."""
     out = []
@@ -387,13 +417,7 @@ def _model_plausibility(data: dict[str, Any]) -> list[str]:
                     f"{s['sample']} ({s['kappa_no_gb'] / s['hashin_shtrikman_upper']:.2f} x)"
                     for s in above)
                 + f"; {generous}: physically impossible for the solid this study models. "
-                "Measured against "
-                "the continuum of the same solid (docs/continuum.md), the model is -1 to +8 % off "
-                "on the union of the spheres, but 5-13 % above (17-19 % on narrow size "
-                "distributions) on the union plus the constant-volume fills, the neck rule of "
-                "this study; the fills lower the solid's "
-                "porosity below the union's (they return part of the overlap lenses), which "
-                "raises the true bound, but not by enough for every sample. The model is "
+                + _continuum_ranges(model["particle_law"]) + "The model is "
                 "validated on geometric necks, not on constant-volume ones.", ""]
     return out
 
