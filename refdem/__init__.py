@@ -23,10 +23,11 @@ sweep reuses) -> ``effective`` (kappa_eff) and ``tensor`` (kappa along x, y
 and z, :func:`conductivity_tensor`; periodic packings through ``periodic``,
 minimum-image contacts, and ``homogenisation``).  ``multicontact`` is the
 ``particle_law="multicontact"`` network (one body per particle shared by its
-necks), ``continuum`` the voxel finite-volume solve of the same solid that the
-networks are compared with (docs/continuum.md), ``distributed`` the
-``solver="petsc"`` route on MPI ranks.  ``trajectory`` runs along
-the frames of a DEM trajectory.  The subpackages ``io``,
+necks; ``multicontact_exact`` solves the same model with every body's field as
+an unknown, a separate function, not a ``particle_law``), ``continuum`` the
+voxel finite-volume solve of the same solid that the networks are compared
+with (docs/continuum.md), ``distributed`` the ``solver="petsc"`` route on MPI
+ranks.  ``trajectory`` runs along the frames of a DEM trajectory.  The subpackages ``io``,
 ``samples``, ``paper``, ``calibration``, ``paper_report`` and ``cli`` are
 loaded on first use.
 """
@@ -65,7 +66,7 @@ __version__ = "0.1.0"
 #: Subpackages and modules imported on first attribute access (``refdem.paper`` ...).
 _LAZY = ("samples", "paper", "paper_report", "calibration", "cli", "experiment", "tables",
          "explicit", "scene", "solution", "effective", "contacts", "packing", "continuum",
-         "tensor", "periodic", "homogenisation", "trajectory")
+         "tensor", "periodic", "homogenisation", "trajectory", "multicontact_exact")
 
 __all__ = [
     "Box",

@@ -361,17 +361,27 @@ class Effective:
 
 def _interior(scene: Scene, solution: Solution, area: float) -> tuple[float, tuple[float, float]]:
     """Return kappa_eff by the interior estimator (refdem.continuum.interior) and its window."""
+    return interior_value(scene, solution.potentials, solution.current, area)
+
+
+def interior_value(scene: Scene, potentials: np.ndarray, current: float, area: float
+                   ) -> tuple[float, tuple[float, float]]:
+    """kappa_eff by the interior estimator from particle potentials (nan: inactive) and I.
+
+    The window is the central half of the packing's extent along the axis; the weights
+    are the particles' sphere volumes (refdem.continuum.interior).  Returns nan for the
+    value if the window holds too few particles.
+    """
     from .continuum.interior import default_window, interior_conductivity, interior_gradient
     from .errors import InputError
 
     window = default_window(*scene.packing.bounds(scene.axis))
-    potentials = solution.potentials
     ok = np.isfinite(potentials)
     positions = scene.packing.centers[ok, scene.axis]
     weights = (4.0 / 3.0 * np.pi) * scene.packing.radii[ok] ** 3
     try:
         gradient = interior_gradient(positions, potentials[ok], weights, window=window)
-        value = interior_conductivity(solution.current, gradient, area)
+        value = interior_conductivity(current, gradient, area)
     except InputError:
         value = float("nan")
     return float(value), window

@@ -195,15 +195,19 @@ def particle_volumes(pairs, distances, radii, neck_radii) -> np.ndarray:
     return np.maximum(sphere - lost, 0.05 * sphere)
 
 
-def _port(a, r, x, conductivity):
-    """Half-particle law, lever arm and port conductance of one side of every contact."""
+def _port(a, r, x, conductivity, body_stiffness=1.0):
+    """Half-particle law, lever arm and port conductance of one side of every contact.
+
+    ``body_stiffness`` beta scales the body (``beta kappa V``); the port takes the rest of
+    the FEM half-particle resistance, so a chain stays two FEM half-particles in series.
+    """
     flat = a * a <= (r * r - x * x) * (1.0 + 1e-9)
     law = np.where(flat, flat_cut(np.minimum(a, r * FLAT_CUT_A_OVER_R[-1]), r, conductivity),
                    fem_table(np.minimum(a, r), r, conductivity))
     arm = np.where(flat, np.sqrt(np.clip(r * r - a * a, 0.0, None)), x)
     sphere = 4.0 / 3.0 * np.pi * r**3
     chain = sphere - 2.0 * _cap(r, r - arm) + np.where(flat, 0.0, 2.0 * _fill_share(r, x, a))
-    inverse = 1.0 / law - 2.0 * arm * arm / (conductivity * chain)
+    inverse = 1.0 / law - 2.0 * arm * arm / (body_stiffness * conductivity * chain)
     # the body cannot take more than the whole half-particle resistance
     return np.where(inverse > 0.05 / law, 1.0 / np.maximum(inverse, 0.05 / law), law / 0.05), arm
 
@@ -242,7 +246,8 @@ class Geometry:
     neck_radii : (m,) ndarray
         Neck radii [m].
     volumes : (n,) ndarray
-        Body volumes V_i [m^3] (:func:`particle_volumes`).
+        Body stiffness per unit bulk conductivity, ``beta V_i`` [m^3] (V_i from
+        :func:`particle_volumes`; beta = 1 unless :func:`geometry` was given another).
     """
 
     pairs: np.ndarray
@@ -258,21 +263,27 @@ class Geometry:
 
 
 def geometry(pairs: np.ndarray, separations: np.ndarray, radii: np.ndarray,
-             neck_radii: np.ndarray) -> Geometry:
+             neck_radii: np.ndarray, *, body_stiffness: float = 1.0) -> Geometry:
     """Ports, lever arms and bodies of every contact and particle (computed once per scene).
 
-    Parameters are those of :func:`branch_conductances`.
+    Parameters are those of :func:`branch_conductances`; ``body_stiffness`` beta scales
+    every body to ``beta kappa V_i`` with the ports recalibrated so that a chain still
+    gives two FEM half-particles in series (1 for the mean-field model of this module;
+    :mod:`refdem.multicontact_exact` uses its calibrated value).
     """
+    if not (np.isfinite(body_stiffness) and body_stiffness > 0.0):
+        raise InputError(f"body_stiffness must be finite and > 0, got {body_stiffness!r}")
     pairs = np.asarray(pairs)
     radii = np.asarray(radii, dtype=float)
     a = np.asarray(neck_radii, dtype=float)
     separations = np.asarray(separations, dtype=float)
     distances = np.sqrt(np.einsum("ka,ka->k", separations, separations))
     r_i, r_j, d, x_i, x_j = _contact_geometry(pairs, distances, radii)
-    g_i, l_i = _port(a, r_i, x_i, 1.0)
-    g_j, l_j = _port(a, r_j, x_j, 1.0)
+    g_i, l_i = _port(a, r_i, x_i, 1.0, body_stiffness)
+    g_j, l_j = _port(a, r_j, x_j, 1.0, body_stiffness)
     return Geometry(pairs, d, separations / d[:, None], np.column_stack([l_i, l_j]),
-                    np.column_stack([g_i, g_j]), a, particle_volumes(pairs, distances, radii, a))
+                    np.column_stack([g_i, g_j]), a,
+                    body_stiffness * particle_volumes(pairs, distances, radii, a))
 
 
 def conductances(geo: Geometry, *, conductivity: float,

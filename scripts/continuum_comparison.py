@@ -39,7 +39,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import refdem  # noqa: E402
-from refdem import multicontact  # noqa: E402
+from refdem import multicontact, multicontact_exact  # noqa: E402
 from refdem.continuum.interior import (  # noqa: E402
     default_window,
     interior_conductivity,
@@ -89,6 +89,13 @@ class Case:
         p = self.packing
         neck, law = model
         scene = refdem.prepare(p, neck=neck, correction=False)
+        if law == "multicontact-exact" and self.lattice is None:
+            return multicontact_exact.solve(scene, conductivity=1.0).value_interior * (
+                scene.area / p.cross_section(2))
+        if law == "multicontact-exact":
+            # on a cubic lattice every particle is alike and A_i isotropic: the exact
+            # elimination of the bodies is the mean field (tests/test_multicontact_exact.py)
+            return self.lattice_value(scene, multicontact_exact.BODY_STIFFNESS)
         network = scene.network(conductivity=1.0, particle_law=law)
         if self.lattice is not None:
             # the infinite lattice: every contact of an interior particle is alike, and
@@ -107,17 +114,56 @@ class Case:
         return interior_conductivity(solution.current, g, p.cross_section(2))
 
 
+    def lattice_value(self, scene, body_stiffness):
+        """The lattice's kappa from the multicontact star network with body stiffness beta."""
+        p = self.packing
+        pairs = scene.contacts.pairs
+        geo = multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]],
+                                    p.radii, scene.necks.neck_radii, body_stiffness=body_stiffness)
+        k = multicontact.conductances(geo, conductivity=1.0)
+        middle = np.argmin(np.sum((p.centers - p.centers.mean(axis=0)) ** 2, axis=1))
+        touch = np.flatnonzero((pairs == middle).any(axis=1))
+        return _LATTICE_FACTOR[self.family] * float(np.median(k[touch])) / self.lattice
+
+
 #: (neck rule, particle law) of each network model, and the continuum solid it compares with.
 MODELS = {
     "paper law, geometric neck": ("geometric", "hemisphere"),
     "FEM flat-cut law, geometric neck": ("geometric", lambda a, r, k: multicontact.flat_cut(a, r, k)),
     "multicontact, geometric neck": ("geometric", "multicontact"),
+    "multicontact exact, geometric neck": ("geometric", "multicontact-exact"),
 }
 FILL_MODELS = {
     "paper law (1.08), constant-volume neck": ("constant_volume", "hemisphere"),
     "FEM table law, constant-volume neck": ("constant_volume", "fem"),
     "multicontact, constant-volume neck": ("constant_volume", "multicontact"),
+    "multicontact exact, constant-volume neck": ("constant_volume", "multicontact-exact"),
 }
+
+#: body stiffnesses beta scanned by the calibration of multicontact_exact.BODY_STIFFNESS
+CALIBRATION_GRID = tuple(round(1.0 + 0.05 * k, 2) for k in range(13))
+
+
+def calibration(cache):
+    """Fit beta on the lattice cells: the rms of log(network / continuum) over the grid.
+
+    Only the lattices enter (single particles with 6, 8 or 12 necks, where the exact
+    elimination and the mean field coincide); the random packings are the validation.
+    Returns (table rows, the best beta on the grid, per-cell ratios at the best beta).
+    """
+    cells = [(case, net) for case, net in lattice_cases()]
+    continuum = {case.name: case.continuum(LATTICE_VOXELS, cache)[0] for case, _ in cells}
+    ratios = {}
+    for case, net in cells:
+        scene = refdem.prepare(net.packing, neck="geometric", correction=False)
+        ratios[case.name] = [net.lattice_value(scene, beta) / continuum[case.name]
+                             for beta in CALIBRATION_GRID]
+    rms = [float(np.sqrt(np.mean([np.log(r[k]) ** 2 for r in ratios.values()])))
+           for k in range(len(CALIBRATION_GRID))]
+    best = int(np.argmin(rms))
+    rows = [[f"{beta:.2f}", f"{e:.4f}", f"{max(abs(np.log(r[k])) for r in ratios.values()):.3f}"]
+            for k, (beta, e) in enumerate(zip(CALIBRATION_GRID, rms, strict=True))]
+    return rows, CALIBRATION_GRID[best], {name: r[best] for name, r in ratios.items()}
 
 
 def snapshot_cases():
@@ -305,6 +351,15 @@ def main(argv=None) -> int:
         tables += ["", "Where the power goes, snapshot box 2 (dissipation share per class, "
                    "network over continuum; geometric necks, the union):", "",
                    excess(snapshot_cases()[1])]
+    if "lattices" in parts:
+        cal_rows, beta, cells = calibration(cache)
+        tables += ["", "Calibration of the exact model's body stiffness beta on the lattice cells "
+                   f"(rms and largest |log(network / continuum)| over the {len(cells)} cells; "
+                   f"best on the grid: beta = {beta:.2f}, "
+                   f"multicontact_exact.BODY_STIFFNESS = {multicontact_exact.BODY_STIFFNESS}):",
+                   "", markdown_table(["beta", "rms log error", "largest |log error|"], cal_rows)]
+        calibrated = {"grid": list(CALIBRATION_GRID), "best": beta,
+                      "rms": [float(r[1]) for r in cal_rows], "cells": cells}
     text = "\n".join(tables) + "\n"
     print(text)
     if not args.quick:
@@ -317,6 +372,9 @@ def main(argv=None) -> int:
             page.write_text(head + begin + "\n" + text + end + tail)
         (ROOT / "docs" / "continuum_comparison_results.json").write_text(
             json.dumps(data, indent=1) + "\n")
+        if "lattices" in parts:
+            (ROOT / "docs" / "multicontact_calibration.json").write_text(
+                json.dumps(calibrated, indent=1) + "\n")
     return 0
 
 

@@ -1,0 +1,149 @@
+"""The exact multicontact model: its system against a naive reference, and its identities."""
+
+import json
+import pathlib
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import refdem
+from refdem import multicontact, multicontact_exact
+from refdem.errors import InputError
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _naive(scene, kappa, beta, voltage=1.0):
+    """The model's energy minimised by a dense loop-built quadratic form (no shared code path
+    with the sparse assembly but the geometry), on the particles that carry current."""
+    p = scene.packing
+    n = p.n
+    pairs = scene.contacts.pairs
+    geo = multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]], p.radii,
+                                scene.necks.neck_radii, body_stiffness=beta)
+    a = np.zeros((4 * n, 4 * n))
+    for k in scene.reduction.branches:
+        i, j = pairs[k]
+        n_k = geo.normals[k]
+        k_c = 1.0 / (1.0 / (kappa * geo.ports[k, 0]) + 1.0 / (kappa * geo.ports[k, 1]))
+        b = np.zeros(4 * n)
+        b[i], b[j] = 1.0, -1.0
+        b[n + 3 * i:n + 3 * i + 3] = geo.arms[k, 0] * n_k
+        b[n + 3 * j:n + 3 * j + 3] = geo.arms[k, 1] * n_k
+        a += k_c * np.outer(b, b)
+    for i in range(n):
+        a[n + 3 * i:n + 3 * i + 3, n + 3 * i:n + 3 * i + 3] += kappa * geo.volumes[i] * np.eye(3)
+    active = scene.reduction.active
+    keep = np.concatenate([active, np.repeat(active, 3)])
+    fixed = np.zeros(4 * n, bool)
+    fixed[scene.top] = fixed[scene.bottom] = True
+    free = keep & ~fixed
+    x = np.zeros(4 * n)
+    x[scene.top] = voltage
+    x[free] = np.linalg.solve(a[np.ix_(free, free)], -a[np.ix_(free, fixed)] @ x[fixed])
+    return x, float((a @ x)[scene.top].sum())
+
+
+def test_the_sparse_system_is_the_models_energy_minimum():
+    packing = refdem.gallery.random_packing(120, seed=4, overlap=0.12)
+    scene = refdem.prepare(packing, neck="geometric", correction=False)
+    for beta in (1.0, multicontact_exact.BODY_STIFFNESS):
+        result = multicontact_exact.solve(scene, conductivity=2.5e6, voltage=0.3,
+                                          body_stiffness=beta)
+        x, current = _naive(scene, 2.5e6, beta, voltage=0.3)
+        active = scene.reduction.active
+        assert_allclose(result.current, current, rtol=1e-10)
+        assert_allclose(result.potentials[active], x[:packing.n][active], rtol=1e-10, atol=1e-13)
+        assert_allclose(result.fields[active], x[packing.n:].reshape(-1, 3)[active],
+                        rtol=1e-9, atol=1e-9 * np.abs(result.fields[active]).max())
+        assert np.all(np.isnan(result.potentials[~active]))
+        assert_allclose(result.value, current * scene.length / (scene.area * 0.3), rtol=1e-14)
+
+
+def test_kirchhoff_holds_at_every_free_particle_with_the_contact_currents():
+    packing = refdem.gallery.random_packing(300, seed=7, overlap=0.1)
+    scene = refdem.prepare(packing, neck="constant_volume")
+    result = multicontact_exact.solve(scene, conductivity=1.0,
+                                      grain_boundary=refdem.GrainBoundary(1e-7, 0.3))
+    pairs = scene.contacts.pairs
+    net = (np.bincount(pairs[:, 0], weights=result.contact_currents, minlength=packing.n)
+           - np.bincount(pairs[:, 1], weights=result.contact_currents, minlength=packing.n))
+    electrode = np.zeros(packing.n, bool)
+    electrode[scene.top] = electrode[scene.bottom] = True
+    assert np.max(np.abs(net[~electrode])) < 1e-10 * result.current
+    assert_allclose(net[scene.top].sum(), result.current, rtol=1e-10)
+    assert_allclose(-net[scene.bottom].sum(), result.current, rtol=1e-10)
+    assert all(v < 1e-10 for v in result.check.values())
+
+
+def test_a_chain_is_two_fem_half_particles_in_series_for_any_body_stiffness():
+    # equal spheres in a line: between two interior particles the exact model, like the
+    # mean field, is the FEM chain (the end particles are electrodes: their centre
+    # potential is fixed, their body field free, so the end contacts differ)
+    r, s, count = 5e-6, 8e-6, 12
+    centers = np.column_stack([np.zeros(count), np.zeros(count), s * np.arange(count)])
+    packing = refdem.Packing(centers, np.full(count, r))
+    scene = refdem.prepare(packing, neck="geometric", correction=False)
+    a = np.sqrt(r * r - (s / 2) ** 2)
+    half = multicontact.flat_cut(np.array([a]), np.array([r]), 1.0)[0]
+    for beta in (1.0, 1.3, 2.0):  # below ~0.85 the body alone exceeds this half-particle
+        result = multicontact_exact.solve(scene, conductivity=1.0, body_stiffness=beta)
+        v = result.potentials
+        drops = np.abs(np.diff(v[np.argsort(centers[:, 2])]))[1:-1]
+        assert_allclose(result.current / drops, half / 2, rtol=1e-10)
+
+
+def test_on_a_simple_cubic_column_the_exact_elimination_is_the_mean_field():
+    # along a cube axis the lateral necks of a simple-cubic lattice carry (almost) no
+    # current and every column is a chain, where both eliminations are exact: the
+    # interior estimates agree to the small lateral exchange between the side columns
+    # (whose bodies keep their outer caps); on BCC and FCC blocks they differ by 1-4 %
+    from refdem.effective import interior_value
+
+    for ratio in (0.56, 0.65):
+        packing = refdem.gallery.simple_cubic((3, 3, 8), radius=ratio * 10e-6).packing
+        scene = refdem.prepare(packing, neck="geometric", correction=False)
+        for beta in (1.0, multicontact_exact.BODY_STIFFNESS):
+            pairs = scene.contacts.pairs
+            geo = multicontact.geometry(pairs, packing.centers[pairs[:, 1]]
+                                        - packing.centers[pairs[:, 0]], packing.radii,
+                                        scene.necks.neck_radii, body_stiffness=beta)
+            network = refdem.Network(pairs, multicontact.conductances(geo, conductivity=1.0),
+                                     packing.n)
+            star = refdem.solve(network, scene.top, scene.bottom, voltage=1.0, method="direct")
+            exact = multicontact_exact.solve(scene, conductivity=1.0, body_stiffness=beta)
+            mean_field = interior_value(scene, star.potentials, star.current, scene.area)[0]
+            assert_allclose(exact.value_interior, mean_field, rtol=1e-5)
+            assert abs(exact.value_interior / mean_field - 1) > 1e-9  # not the same code
+
+
+def test_dead_ends_and_floating_particles_change_nothing():
+    packing = refdem.gallery.random_packing(250, seed=11, overlap=0.06)
+    pruned = refdem.prepare(packing, neck="geometric", correction=False)
+    whole = refdem.prepare(packing, neck="geometric", correction=False, prune=False)
+    assert pruned.reduction.active.sum() < whole.reduction.active.sum()
+    a = multicontact_exact.solve(pruned, conductivity=1.0)
+    b = multicontact_exact.solve(whole, conductivity=1.0)
+    assert_allclose(a.current, b.current, rtol=1e-9)
+
+
+def test_bad_input_is_refused_in_one_line():
+    packing = refdem.gallery.random_packing(60, seed=1, overlap=0.1)
+    scene = refdem.prepare(packing, neck="geometric", correction=False)
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(InputError, match="body_stiffness"):
+            multicontact_exact.solve(scene, conductivity=1.0, body_stiffness=bad)
+    for bad in (0.0, -2.0, float("nan")):
+        with pytest.raises(InputError, match="voltage"):
+            multicontact_exact.solve(scene, conductivity=1.0, voltage=bad)
+    with pytest.raises(InputError):
+        multicontact_exact.solve(scene, conductivity=-1.0)
+
+
+def test_the_body_stiffness_is_the_documented_calibration():
+    # scripts/continuum_comparison.py fits beta on the lattice cells only (the random
+    # packings validate it); the constant must be the fit's best grid point
+    fit = json.loads((ROOT / "docs" / "multicontact_calibration.json").read_text())
+    assert fit["best"] == multicontact_exact.BODY_STIFFNESS
+    assert min(fit["rms"]) == fit["rms"][fit["grid"].index(fit["best"])]
