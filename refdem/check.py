@@ -94,7 +94,7 @@ EXCURSION_ROUNDOFF = 16.0
 EXCURSION_FLOOR = 64 * EPS
 
 #: Methods (SolverReport.name) that stop on a rule of rtol rather than solve to round-off.
-ITERATIVE_METHODS = ("cg", "amg", "cg+amg", "explicit")
+ITERATIVE_METHODS = ("cg", "amg", "cg+amg", "aggregation", "aggregation+amg", "explicit")
 
 
 @dataclasses.dataclass(frozen=True)

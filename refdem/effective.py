@@ -461,7 +461,7 @@ def effective_conductivity(packing: Packing, *, conductivity: float,
         (:mod:`refdem.electrodes`).
     solver : str or ExplicitOptions
         "auto", "direct", "direct-cholmod", "direct-superlu", "cg", "amg",
-        "explicit", or the explicit scheme's options (:func:`refdem.solve`);
+        "aggregation", "explicit", or the explicit scheme's options (:func:`refdem.solve`);
         "petsc" runs on every MPI rank of ``mpiexec`` (:mod:`refdem.distributed`).
     rtol : float
         Target relative accuracy of kappa_eff for the iterative solvers [-].

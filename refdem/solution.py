@@ -190,7 +190,7 @@ def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
         Potential of the top electrode [V], finite and non-zero.
     method : str or ExplicitOptions
         A name of :data:`refdem.solvers.SOLVERS` ("auto", "direct",
-        "direct-cholmod", "direct-superlu", "cg", "amg"), "explicit" (the
+        "direct-cholmod", "direct-superlu", "cg", "amg", "aggregation"), "explicit" (the
         paper's scheme with default options) or :class:`ExplicitOptions`.
     rtol : float
         Target relative accuracy of the current (hence of kappa_eff) for

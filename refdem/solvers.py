@@ -39,21 +39,28 @@ from .network import LinearSystem, Network
 from .parallel import row_block_matvec
 
 __all__ = ["SolverReport", "Problem", "CurrentForms", "SOLVERS", "AUTO_DIRECT_LIMIT",
-           "has_cholmod"]
+           "AUTO_AGGREGATION_LIMIT", "has_cholmod"]
 
 #: ``solver="auto"`` factorises systems up to this many unknowns; above, it
 #: runs Jacobi-preconditioned CG for at most :data:`AUTO_CG_BUDGET`
-#: iterations and, if that is not enough (ill-conditioned networks), goes on
-#: with AMG-preconditioned CG from where CG stopped (docs/performance.md).
+#: iterations (from :data:`AUTO_AGGREGATION_LIMIT` unknowns on, CG with the
+#: aggregation V-cycle for at most :data:`AUTO_AGGREGATION_BUDGET`) and, if
+#: that is not enough (ill-conditioned networks), goes on with AMG-preconditioned
+#: CG from where it stopped (docs/performance.md).
 AUTO_DIRECT_LIMIT = 5_000
 #: Iteration budget of the first (Jacobi-CG) stage of ``solver="auto"``.
 AUTO_CG_BUDGET = 3_000
+#: From this many unknowns on, ``solver="auto"`` starts with "aggregation", not "cg".
+AUTO_AGGREGATION_LIMIT = 50_000
+#: Iteration budget of the first ("aggregation") stage of ``solver="auto"``.
+AUTO_AGGREGATION_BUDGET = 500
 
 #: Extra iterations used by the Hestenes-Stiefel error estimate, per
 #: preconditioner: the estimate of step k needs steps k..k+d-1, and its
 #: neglected tail shrinks like rho^(2d) with rho the contraction per step
-#: (~0.9 for Jacobi-CG here, ~0.1-0.2 for AMG-CG; docs/performance.md).
-ESTIMATE_DELAY = {"cg": 8, "amg": 3}
+#: (~0.9 for Jacobi-CG here, ~0.1-0.2 for AMG-CG, ~0.5 for aggregation-CG;
+#: docs/performance.md).
+ESTIMATE_DELAY = {"cg": 8, "amg": 3, "aggregation": 4}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +72,8 @@ class SolverReport:
     x : ndarray
         The unknown potentials V_u [V].
     name : str
-        The method used ("direct-cholmod", "direct-superlu", "cg", "amg", "explicit").
+        The method used ("direct-cholmod", "direct-superlu", "cg", "amg", "aggregation",
+        "explicit"; "cg+amg" or "aggregation+amg" when "auto" went on with AMG).
     iterations : int
         Iterations (1 for a direct solve, plus refinement steps) [-].
     residual_norm : float
@@ -515,16 +523,30 @@ def _amg(problem: Problem, x0: np.ndarray | None = None) -> SolverReport:
     return _pcg(problem, cycle.matvec, "amg", budget, start, problem.x0 if x0 is None else x0)
 
 
+def _aggregation(problem: Problem, max_iterations: int | None = None,
+                 x0: np.ndarray | None = None) -> SolverReport:
+    from .aggregation import AggregationCycle
+
+    start = time.perf_counter()
+    with one_blas_thread():
+        cycle = AggregationCycle(problem.system.matrix)
+    budget = max_iterations or problem.max_iterations or max(500, problem.system.rhs.size)
+    return _pcg(problem, cycle, "aggregation", budget, start, problem.x0 if x0 is None else x0)
+
+
 def _auto(problem: Problem) -> SolverReport:
-    if problem.system.rhs.size <= AUTO_DIRECT_LIMIT:
+    size = problem.system.rhs.size
+    if size <= AUTO_DIRECT_LIMIT:
         return _direct(problem)
     start = time.perf_counter()
+    first, budget = ((_aggregation, AUTO_AGGREGATION_BUDGET) if size >= AUTO_AGGREGATION_LIMIT
+                     else (_jacobi, AUTO_CG_BUDGET))
     try:
-        return _jacobi(problem, min(AUTO_CG_BUDGET, problem.max_iterations or AUTO_CG_BUDGET))
+        return first(problem, min(budget, problem.max_iterations or budget))
     except ConvergenceError as error:
         partial = error.report
     report = _amg(problem, partial.x)
-    return dataclasses.replace(report, name="cg+amg",
+    return dataclasses.replace(report, name=f"{partial.name}+amg",
                                iterations=partial.iterations + report.iterations,
                                seconds=time.perf_counter() - start)
 
@@ -533,9 +555,12 @@ def _auto(problem: Problem) -> SolverReport:
 #: "direct": sparse Cholesky (CHOLMOD, if scikit-sparse is installed) or SuperLU
 #: with a symmetric minimum-degree ordering ("direct-cholmod" and
 #: "direct-superlu" choose one); "cg": CG with Jacobi preconditioning; "amg": CG
-#: preconditioned by a pyamg smoothed-aggregation V-cycle; "auto": direct up to
-#: :data:`AUTO_DIRECT_LIMIT` unknowns, else "cg", continued by "amg" if CG needs
-#: more than :data:`AUTO_CG_BUDGET` iterations.
+#: preconditioned by a pyamg smoothed-aggregation V-cycle; "aggregation": CG
+#: preconditioned by the unsmoothed-aggregation V-cycle of :mod:`refdem.aggregation`
+#: (cheap set-up); "auto": direct up to :data:`AUTO_DIRECT_LIMIT` unknowns, else
+#: "cg" (from :data:`AUTO_AGGREGATION_LIMIT` unknowns on "aggregation"), continued
+#: by "amg" if that needs more than :data:`AUTO_CG_BUDGET` (:data:`AUTO_AGGREGATION_BUDGET`)
+#: iterations.
 SOLVERS: Mapping[str, Callable[[Problem], SolverReport]] = types.MappingProxyType({
     "auto": _auto,
     "direct": _direct,
@@ -543,4 +568,5 @@ SOLVERS: Mapping[str, Callable[[Problem], SolverReport]] = types.MappingProxyTyp
     "direct-superlu": functools.partial(_direct, backend="superlu"),
     "cg": _jacobi,
     "amg": _amg,
+    "aggregation": _aggregation,
 })
