@@ -111,10 +111,10 @@ class AggregationCycle:
     ----------
     matrix : scipy.sparse.csr_matrix
         Symmetric positive definite, positive diagonal (K_uu) [S].
-    coarsest : int
-        Coarsen until at most this many unknowns remain [-].
-    scale : float
-        Coarse-correction scale alpha [-], > 0.
+    coarsest : int, optional
+        Coarsen until at most this many unknowns remain [-] (default :data:`COARSEST`).
+    scale : float, optional
+        Coarse-correction scale alpha [-], > 0 (default :data:`CORRECTION_SCALE`).
 
     Notes
     -----
@@ -122,8 +122,10 @@ class AggregationCycle:
     the unknowns per level, finest first.
     """
 
-    def __init__(self, matrix: sp.csr_matrix, *, coarsest: int = COARSEST,
-                 scale: float = CORRECTION_SCALE) -> None:
+    def __init__(self, matrix: sp.csr_matrix, *, coarsest: int | None = None,
+                 scale: float | None = None) -> None:
+        coarsest = COARSEST if coarsest is None else int(coarsest)
+        scale = CORRECTION_SCALE if scale is None else scale
         if not scale > 0:
             raise ValueError(f"the coarse-correction scale must be > 0, got {scale!r}")
         self.scale = float(scale)

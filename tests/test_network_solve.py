@@ -65,7 +65,7 @@ def test_exact_solvers_match_dense_reference(seed, solver):
         assert result.n_removed == int(np.count_nonzero(np.isnan(potentials)))
 
 
-@pytest.mark.parametrize("solver", ["cg", "amg", "auto"])
+@pytest.mark.parametrize("solver", ["cg", "amg", "aggregation", "auto"])
 @pytest.mark.parametrize("rtol", [1e-6, 1e-10])
 def test_iterative_solvers_meet_rtol_in_kappa(solver, rtol):
     packing = refdem.gallery.random_packing(6000, seed=4)

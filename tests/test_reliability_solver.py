@@ -28,7 +28,7 @@ EXACT_RTOL = 1e-12
 #: The iterative methods are asked for the default rtol, and give it.
 ITERATIVE_RTOL = 1e-10
 #: Solvers of every entry point; direct-cholmod only where scikit-sparse is installed.
-METHODS = ["auto", "direct", "direct-superlu", "cg", "amg", "explicit"] + (
+METHODS = ["auto", "direct", "direct-superlu", "cg", "amg", "aggregation", "explicit"] + (
     ["direct-cholmod"] if has_cholmod() else [])
 
 
@@ -152,7 +152,7 @@ def kappa(solution, scene):
 
 
 def accuracy(method):
-    return ITERATIVE_RTOL if method in ("cg", "amg", "explicit") else EXACT_RTOL
+    return ITERATIVE_RTOL if method in ("cg", "amg", "aggregation", "explicit") else EXACT_RTOL
 
 
 # --------------------------------------------------------------------------- the criterion
@@ -284,7 +284,7 @@ def test_random_contrast_networks_are_right_or_refused(seed):
         except (SolutionCheckError, ConvergenceError):
             continue
         assert_allclose(solution.current, float(i_top), rtol=1e-8 if name in (
-            "cg", "amg", "explicit") else EXACT_RTOL)
+            "cg", "amg", "aggregation", "explicit") else EXACT_RTOL)
         right += 1
     assert right >= 1  # the direct solvers at least
 

@@ -97,7 +97,7 @@ def _contrast_network(seed, n=400, decades=8):
 
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("rtol", (1e-6, 1e-9))
-@pytest.mark.parametrize("solver", ("cg", "amg"))
+@pytest.mark.parametrize("solver", ("cg", "amg", "aggregation"))
 def test_stopping_rule_estimate_bounds_true_error(seed, rtol, solver):
     # The reported estimate bounds the true relative power error, which is below rtol.
     network, top, bottom = _contrast_network(seed)
