@@ -90,6 +90,8 @@ def _damping(matrix: sp.csr_matrix, diagonal: np.ndarray) -> float:
     conductance matrices are weakly diagonally dominant (G <= 2), so omega is
     :data:`DAMPING` for them.
     """
+    if diagonal.size == 0:
+        return DAMPING  # no unknowns (every particle on an electrode): nothing to smooth
     rows = np.add.reduceat(np.abs(matrix.data), matrix.indptr[:-1])  # every row has its diagonal
     bound = float(np.max(rows / diagonal))
     return DAMPING * min(1.0, 2.0 / bound)
@@ -143,7 +145,8 @@ class AggregationCycle:
         self.coarsest = current
         dense = current.toarray()
         try:
-            self._factor = sla.cho_factor(dense, lower=True, check_finite=False)
+            self._factor = (sla.cho_factor(dense, lower=True, check_finite=False)
+                            if dense.size else None)
         except np.linalg.LinAlgError:
             # Round-off made the coarsest Galerkin matrix indefinite (extreme
             # contrast): Jacobi there keeps B symmetric positive definite.

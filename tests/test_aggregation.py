@@ -194,3 +194,19 @@ def test_auto_goes_on_with_amg_when_the_aggregation_budget_is_spent(monkeypatch)
     exact = refdem.solve(network, top, bottom, method="direct")
     assert abs(result.current / exact.current - 1) <= rtol
     assert result.check.passed
+
+
+@pytest.mark.parametrize("free", [0, 1, 2])
+def test_aggregation_on_tiny_systems_matches_the_closed_form(free):
+    """A chain top - (free nodes) - bottom of unit conductances: I = dV / (free + 1).
+
+    With no free node (every node on an electrode) the cycle has no unknowns at all
+    (found by verification/test_properties.py's solver agreement at n = 5)."""
+    n = free + 2
+    pairs = np.column_stack([np.arange(n - 1), np.arange(1, n)])
+    network = Network(pairs, np.ones(n - 1), n)
+    result = refdem.solve(network, np.array([0]), np.array([n - 1]), voltage=1.0,
+                          method="aggregation", rtol=1e-10)
+    assert result.current == pytest.approx(1.0 / (free + 1), rel=1e-12)
+    cycle = AggregationCycle(sp.csr_matrix((free, free)) + sp.eye(free, format="csr"))
+    assert_allclose(cycle(np.ones(free)), np.ones(free), rtol=1e-12)
