@@ -293,7 +293,7 @@ def test_operating_point_direct(name, ngspice_op, report):
 
 def _iterative_params():
     for name in networks.CASE_NAMES:
-        for method in ("cg", "amg", "auto"):
+        for method in ("cg", "amg", "aggregation", "auto"):
             marks = ()
             if (name, method) in KNOWN_EARLY_STOPS:
                 marks = pytest.mark.xfail(

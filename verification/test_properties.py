@@ -212,7 +212,7 @@ def test_rayleigh_monotonicity(seed, n, factor, pick):
 
 
 ITERATIVE_RTOL = 1e-8
-for _method in ("direct-cholmod", "direct-superlu", "auto", "cg", "amg"):
+for _method in ("direct-cholmod", "direct-superlu", "auto", "cg", "amg", "aggregation"):
     _tol = EXACT if _method.startswith("direct") or _method == "auto" else ITERATIVE_RTOL
     WORST.define(f"solver agreement: {_method}, max rel. error of I, I_top, I_bottom", _tol,
                  f"SOLVERS[{_method!r}] (rtol={ITERATIVE_RTOL:g}) on the condensed system "
@@ -233,7 +233,7 @@ def test_all_solvers_agree(seed, n):
     problem = build(circuit, 1.0, rtol=ITERATIVE_RTOL)
     x_ref, top_ref, bottom_ref = dense_current(problem)
     i_ref = 0.5 * (top_ref - bottom_ref)
-    for method in ("direct-cholmod", "direct-superlu", "auto", "cg", "amg"):
+    for method in ("direct-cholmod", "direct-superlu", "auto", "cg", "amg", "aggregation"):
         report = SOLVERS[method](problem)
         i_top, i_bottom = problem.forms.electrode_currents(report.x)
         error = max(abs(0.5 * (i_top - i_bottom) - i_ref) / i_ref,
