@@ -97,12 +97,14 @@ def main(argv: list[str]) -> None:
                          f"{med['base']['cpu'] / med['this']['cpu']:.2f}",
                          f"{got['base'][0]['iterations']} / {got['this'][0]['iterations']}",
                          C.fmt_e(diff)])
+    methods = [f"n = {n}: {report.data[str(n)]['runs']['base'][0].get('solver', '?')} / "
+               f"{report.data[str(n)]['runs']['this'][0].get('solver', '?')}" for n in config]
     report.section(
         f"This refdem against {base} (same run, alternating fresh processes)",
         C.md_table(["n", "rtol", "processes x runs per tree", "wall, base", "wall, this",
                     "speed-up (wall)", "CPU, base", "CPU, this (all threads)", "CPU ratio",
                     "CG iterations base / this", "|kappa this / kappa base - 1|"], rows),
-        "auto solver (Jacobi-CG at these sizes); medians; the CPU column of 'this' sums both "
+        f"auto solver ({'; '.join(methods)}); medians; the CPU column of 'this' sums both "
         "threads, so CPU ratio < wall speed-up where the threads pay.")
     report.save(args.quick)
 

@@ -93,8 +93,9 @@ def main(argv: list[str]) -> None:
                     "load average at end"], rows),
         f"Cost exponent b of t ~ N^b from {first['n']} to {last['n']}: {overall:.2f} "
         "(issue 11: <= 1.1). One run per size; packing generation excluded "
-        "(refdem.gallery.random_packing). The solve grows faster than N: Jacobi-CG "
-        "iterations grow like the packing's height (~N^(1/3)).")
+        "(refdem.gallery.random_packing). Solver used by auto: "
+        f"{', '.join(sorted({out['solver'] for out in runs}))} (Jacobi-CG iterations grow "
+        "like the packing's height, ~N^(1/3); aggregation-CG's much more slowly).")
     report.save(args.quick)
 
 

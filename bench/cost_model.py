@@ -1,6 +1,8 @@
 """A cost model of the distributed pipeline to 10^9 particles on P ranks, fitted to measured points.
 
-Reads ``bench/results/bench_scale.json`` (serial, 1e5..1e7) and
+Reads ``bench/results/bench_scale_jacobi.json`` (serial Jacobi-CG, 1e5..1e7: the
+bench_scale run of 2026-12-16, before ``solver="auto"`` took aggregation-CG from 50,000
+unknowns on; ``bench_scale.json`` itself when it holds Jacobi-CG runs) and
 ``bench/results/bench_petsc.json`` (PETSc on 1 and 2 ranks) and fits
 
 * memory per particle: peak RSS = m0 + m1 N (serial), and per rank for PETSc
@@ -46,7 +48,10 @@ def _fit_power(x, y):
 
 
 def main(argv: list[str]) -> None:
-    scale = json.loads((C.RESULTS / "bench_scale.json").read_text())
+    source = C.RESULTS / "bench_scale_jacobi.json"
+    if not source.is_file():
+        source = C.RESULTS / "bench_scale.json"
+    scale = json.loads(source.read_text())
     petsc = json.loads((C.RESULTS / "bench_petsc.json").read_text())
     runs = scale["runs"]
     n = np.array([r["n"] for r in runs], dtype=float)
@@ -56,6 +61,8 @@ def main(argv: list[str]) -> None:
     s1 = float(np.median(setup / n))
     iterations = np.array([r["iterations"] for r in runs], dtype=float)
     jacobi = [r["solver"] == "cg" for r in runs]
+    if not any(jacobi):
+        raise SystemExit(f"{source.name} holds no Jacobi-CG run (solver 'cg') to fit")
     c_it, beta = _fit_power(n[jacobi], iterations[jacobi])
     per_iteration = np.array([r["seconds"]["solve"] / max(r["iterations"], 1) for r in runs])
     a_it = float(np.median(per_iteration[jacobi] / n[jacobi]))
@@ -79,18 +86,18 @@ def main(argv: list[str]) -> None:
     report = C.Report("cost_model", argv)
     report.data["machine"] = C.machine_info()
     report.data["fitted"] = fitted
-    report.data["inputs"] = {"bench_scale": scale["machine"]["date"],
+    report.data["inputs"] = {source.stem: scale["machine"]["date"],
                              "bench_petsc": petsc["machine"]["date"]}
     fit_rows = [
         ["serial peak memory", f"{m0 / 2**20:.0f} MB + {m1:.0f} B x N",
-         f"bench_scale, N = {int(n[0])}..{int(n[-1])}"],
+         f"{source.stem}, N = {int(n[0])}..{int(n[-1])}"],
         ["PETSc peak memory per rank", f"{coef[0] / 2**20:.0f} MB + {coef[1]:.0f} B x N/P + "
          f"{coef[2]:.0f} B x N", "bench_petsc weak scaling (whole packing on every rank)"],
         ["set-up (contacts, necks, network, assembly)", f"{1e6 * s1:.2f} us x N/P",
-         "bench_scale median"],
+         f"{source.stem} median"],
         ["Jacobi-CG iterations at rtol 1e-6", f"{c_it:.2f} x N^{beta:.3f}",
-         f"bench_scale, N = {int(n[jacobi][0])}..{int(n[jacobi][-1])}"],
-        ["Jacobi-CG time per iteration", f"{1e9 * a_it:.1f} ns x N/P", "bench_scale median"],
+         f"{source.stem}, N = {int(n[jacobi][0])}..{int(n[jacobi][-1])}"],
+        ["Jacobi-CG time per iteration", f"{1e9 * a_it:.1f} ns x N/P", f"{source.stem} median"],
         ["GAMG-CG iterations at rtol 1e-6", ", ".join(map(str, amg_its)) + " (taken as "
          f"{max(amg_its)} + 1 per decade of N beyond)", "bench_petsc weak scaling"],
         ["GAMG-CG solve incl. set-up", f"{1e6 * amg_per_unknown:.2f} us x N/P",

@@ -27,6 +27,18 @@ SECTIONS = (
     ("bench_baseline", "Against main before issue 11, in the same run",
      "`bench/bench_baseline.py`: the pipeline of this branch against the commit it started "
      "from, alternating fresh processes so that both see the same load."),
+    ("bench_aggregation", "Aggregation-CG against Jacobi-CG (solver=\"aggregation\")",
+     "`bench/bench_aggregation.py`: on the same networks, alternating in one fresh process "
+     "per size, Jacobi-CG against CG preconditioned by refdem's unsmoothed-aggregation "
+     "V-cycle (`refdem.aggregation`, what `solver=\"auto\"` runs from 50,000 unknowns on): "
+     "iterations against N, the V-cycle set-up, the error against a tight AMG-CG solve, "
+     "and the sweep that chose the damping and the coarse-correction scale."),
+    ("bench_aggregation_baseline", "Aggregation in solver=\"auto\" against main before it, "
+     "in the same run",
+     "`bench/bench_baseline.py --base bed7c55 --name bench_aggregation_baseline`: the "
+     "pipeline with `solver=\"auto\"` running aggregation-CG from 50,000 unknowns on "
+     "against main just before it was merged (Jacobi-CG there), alternating fresh "
+     "processes."),
     ("bench_check_cost", "What checking every solution costs (issue 10), in the same run",
      "`bench/bench_baseline.py --base e23990e --name bench_check_cost`: the pipeline with "
      "issue 10's solution check and contraction (`refdem.check`, `refdem.contraction`; "
@@ -39,8 +51,10 @@ SECTIONS = (
     ("bench_peer", "Against OpenPNM",
      "`bench/bench_peer.py`: refdem end to end against OpenPNM's `OhmicConduction.run()` "
      "alone on the same networks, conductances and electrodes (issue 11: >= 3x faster "
-     "than OpenPNM's fastest solve at 10^6). In the recorded run scipy's spsolve at "
-     "2x10^5 was stopped by hand after 13 minutes (the 'failed' row)."),
+     "than OpenPNM's fastest solve at 10^6). OpenPNM 3.6.4 and pypardiso ran from a "
+     "virtual environment on top of the same numpy and scipy (`--peer-python`); scipy's "
+     "spsolve runs below 2x10^5 only (at 2x10^5 an earlier run was stopped by hand after "
+     "13 minutes)."),
     ("bench_petsc", "solver=\"petsc\": agreement and weak scaling",
      "`bench/bench_petsc.py`: the distributed pipeline (refdem.distributed) under "
      "`mpiexec -n P` against serial refdem at 10^6 (issue 11: the same kappa to 1e-8 on "
@@ -48,8 +62,10 @@ SECTIONS = (
     ("cost_model", "Cost model to 10^9 particles on P ranks",
      "`bench/cost_model.py`: memory per particle, time per iteration, halo traffic per "
      "iteration and iterations against N for Jacobi-CG and GAMG-CG, fitted to the "
-     "measured points of bench_scale and bench_petsc; every row outside the measured "
-     "range says it is extrapolated."),
+     "measured points of bench_scale_jacobi (bench_scale's Jacobi-CG run of 2026-12-16, "
+     "before serial `solver=\"auto\"` took aggregation-CG; the section above is that "
+     "newer route) and bench_petsc; every row outside the measured range says it is "
+     "extrapolated."),
     ("bench_solvers", "Solvers: time against error",
      "`bench/bench_solvers.py`: every solver at several tolerances on the same packing, "
      "the error of kappa_eff against a CHOLMOD reference and refdem's own error estimate; "
@@ -90,6 +106,11 @@ sessions ran test suites on the same 2 cores: load averages 5-9, the
 calibration mat-vec at CPU/wall 0.3-0.5. Wall times there are 2-4x the CPU
 times; the CPU columns (summed over refdem's threads) and the same-run ratios
 of `bench_baseline` are the numbers to compare.
+
+The aggregation runs (2026-12-23, 19:33-20:30 UTC: `bench_aggregation`,
+`bench_pipeline`, `bench_scale`, `bench_baseline --name bench_aggregation_baseline`,
+`bench_peer`) were made on a quiet machine (load averages 1-2.5, calibration mat-vec at
+CPU/wall 1.0, one benchmark at a time); the other tables are from the runs above.
 """
 
 
@@ -107,9 +128,17 @@ ROUTES = """\
   for two threads of `np.sqrt` (2 threads: 0.256 s wall and CPU, 1 thread:
   0.124 s). On a loaded machine the threads cost ~20 % more CPU in the neck
   stage (0.75 -> 0.90 s at 3.7M contacts); `REFDEM_NUM_THREADS=1` avoids it.
-- **Stopping rule.** Jacobi-CG and AMG-CG stop on the Gauss-Radau bound with node
-  theta_min / 2 ([solvers.md](solvers.md)); the agreement of the three currents
-  (I_top, -I_bottom, P/dV to rtol) is then what sets the iteration count at 10^6.
+- **Stopping rule.** Jacobi-CG, aggregation-CG and AMG-CG stop on the Gauss-Radau
+  bound with node theta_min / 2 ([solvers.md](solvers.md)); for Jacobi-CG the
+  agreement of the three currents (I_top, -I_bottom, P/dV to rtol) is then what
+  sets the iteration count at 10^6.
+- **Preconditioner.** From 50,000 unknowns on `solver="auto"` runs CG with an
+  unsmoothed-aggregation V-cycle (`refdem.aggregation`): its set-up is a
+  relabelling of the matrix plus one sparse product per level (0.35 s at 10^6
+  particles, against 4.8 s for pyamg's smoothed aggregation), and it needs 18-25
+  iterations from 10^5 to 10^6 particles where Jacobi-CG needs 186-308; the
+  cycle is symmetric positive definite by construction (tests/test_aggregation.py),
+  so the stopping rule's error bound holds as for the other methods.
 - **Direct solver on a fresh machine.** `scripts/setup.sh` installs Debian's
   OpenBLAS, which takes over `libblas.so.3` under CHOLMOD (factor of the 2x10^5
   system: 21.1 s -> 5.2 s CPU with the reference BLAS replaced; same residual).
@@ -168,15 +197,17 @@ def targets() -> list[str]:
             if n == "1000000":
                 note = _rss(record.get("peak_rss_mb"), 1.5) + "; " + note
             rows.append(_row(label, value, limit, note))
-    baseline = RESULTS / "bench_baseline.json"
-    if baseline.is_file():
+    for stem in ("bench_baseline", "bench_aggregation_baseline"):
+        baseline = RESULTS / f"{stem}.json"
+        if not baseline.is_file():
+            continue
         data = json.loads(baseline.read_text())
         for n, limit in (("17000", 0.12), ("1000000", 8.0)):
             if n in data:
                 this, base = data[n]["median"]["this"], data[n]["median"]["base"]
                 label = "17k" if n == "17000" else "10^6"
                 rows.append(_row(
-                    f"{label} particles, auto, bench_baseline run", this["wall"], limit,
+                    f"{label} particles, auto, {stem} run", this["wall"], limit,
                     f"main {data['base']} in the same run: {base['wall']:.3g} s "
                     f"({base['wall'] / this['wall']:.2f}x); CPU {this['cpu']:.3g} s vs "
                     f"{base['cpu']:.3g} s; load average {data['machine']['loadavg_at_start']}"))
@@ -186,8 +217,8 @@ def targets() -> list[str]:
         last = data["runs"][-1]
         rows.append(_row(f"{last['n']:.0e} particles, auto, rtol 1e-6", last["total"], 120.0,
                          f"CPU {last['cpu']:.0f} s (all threads); peak RSS "
-                         f"{last['rss_peak_mb'] / 1024:.1f} GB (target <= 16 GB); one run under "
-                         f"nice, load average {last['loadavg']}"))
+                         f"{last['rss_peak_mb'] / 1024:.1f} GB (target <= 16 GB); one run, "
+                         f"load average {last['loadavg']}"))
         first = data["runs"][0]
         cpu_exponent = math.log(last["cpu"] / first["cpu"]) / math.log(last["n"] / first["n"])
         rows.append(_row(f"cost exponent in N, {first['n']:.0e}..{last['n']:.0e} (wall)",
