@@ -57,9 +57,10 @@ from .scene import Scene, check_layer, prepare
 
 __all__ = ["BODY_STIFFNESS", "ExactResult", "solve", "effective_conductivity"]
 
-#: beta: the body stiffness ``beta kappa V_i`` of the exact model [-], fitted on nine
-#: lattice cells (simple cubic r/s 0.56-0.7, BCC 0.46-0.48, FCC 0.37-0.44) against the
-#: continuum (scripts/multicontact_calibration.py; docs/continuum.md).
+#: beta: the body stiffness ``beta kappa V_i`` of the exact model [-], fitted on the 11
+#: lattice cells (simple cubic r/s 0.52-0.7, BCC 0.44-0.48, FCC 0.37-0.44) against the
+#: continuum (``calibration`` in scripts/continuum_comparison.py, its grid and rms in
+#: docs/multicontact_calibration.json; docs/continuum.md).
 BODY_STIFFNESS = 1.3
 
 #: Largest relative imbalance the solution check accepts (Kirchhoff, I_top + I_bottom,
