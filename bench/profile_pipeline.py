@@ -116,7 +116,7 @@ def cprofile_worker(n: int, solver: str, rtol: float, top: int = 25) -> dict:
                         key=lambda e: -e["cumtime"])[:top]
     text = io.StringIO()
     pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(top)
-    return {"wall": wall, "seconds": result.seconds, "solver": result.solver.name,
+    return {"wall": wall, "seconds": dict(result.seconds), "solver": result.solver.name,
             "by_own_time": by_own, "refdem_by_cumulative": refdem_cum,
             "pstats": text.getvalue()}
 
@@ -136,7 +136,7 @@ def pyinstrument_worker(n: int, solver: str, rtol: float) -> dict:
     result = refdem.effective_conductivity(packing, conductivity=C.KAPPA, solver=solver, rtol=rtol)
     profiler.stop()
     tree = profiler.output_text(unicode=False, color=False, show_all=False)
-    return {"tree": tree, "seconds": result.seconds, "solver": result.solver.name}
+    return {"tree": tree, "seconds": dict(result.seconds), "solver": result.solver.name}
 
 
 def worker(argv: list[str]) -> None:
