@@ -43,6 +43,7 @@ the scalable model.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 
 import numpy as np
@@ -100,6 +101,18 @@ class ExactResult:
         Size of the system solved [-].
     seconds : float
         Assembly and solve time [s].
+    conductivity : float
+        Bulk conductivity kappa [S/m].
+    scene : Scene or None
+        The prepared scene solved (for the porosity behind :attr:`bounds`).
+
+    Notes
+    -----
+    :attr:`bounds` and :attr:`warnings` are those of :class:`refdem.Effective`
+    (the Hashin-Shtrikman and parallel upper bounds at the union porosity of
+    the spheres, the bulk): on the paper's necks (constant volume with the
+    correction) this model exceeds the Hashin-Shtrikman bound on dense
+    snapshots (docs/continuum.md), and :attr:`warnings` says so.
     """
 
     value: float
@@ -115,6 +128,35 @@ class ExactResult:
     unknowns: int
     nonzeros: int
     seconds: float
+    conductivity: float = float("nan")
+    scene: Scene | None = dataclasses.field(default=None, repr=False)
+
+    @functools.cached_property
+    def porosity(self) -> tuple[float, float] | None:
+        """Union porosity of the spheres in the domain and its standard error [-].
+
+        As :attr:`refdem.Effective.porosity` (Monte Carlo, seed 0); None without a scene.
+        """
+        from .effective import POROSITY_SAMPLES
+
+        if self.scene is None:
+            return None
+        return self.scene.packing.union_porosity(samples=POROSITY_SAMPLES, seed=0)
+
+    @property
+    def bounds(self) -> dict[str, float | None]:
+        """Upper bounds on kappa_eff for the porosity [S/m] (:func:`refdem.effective.porosity_bounds`)."""
+        from .effective import porosity_bounds
+
+        return porosity_bounds(self.porosity, self.conductivity)
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """One line per bound the value exceeds (empty if none): physically impossible results."""
+        from .effective import bound_warnings
+
+        return tuple(bound_warnings(self.value, self.bounds,
+                                    what="kappa_eff (exact multicontact model)"))
 
     def __repr__(self) -> str:
         return (f"ExactResult(value={self.value:.6g} S/m, value_interior="
@@ -237,7 +279,7 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
                        current=current, voltage=float(voltage), potentials=potentials,
                        fields=fields, contact_currents=branch, body_stiffness=float(body_stiffness),
                        check=check, unknowns=int(free.size), nonzeros=int(a_ff.nnz),
-                       seconds=time.perf_counter() - start)
+                       seconds=time.perf_counter() - start, conductivity=kappa, scene=scene)
 
 
 def effective_conductivity(packing: Packing, *, conductivity: float,

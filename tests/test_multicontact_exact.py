@@ -147,3 +147,34 @@ def test_the_body_stiffness_is_the_documented_calibration():
     fit = json.loads((ROOT / "docs" / "multicontact_calibration.json").read_text())
     assert fit["best"] == multicontact_exact.BODY_STIFFNESS
     assert min(fit["rms"]) == fit["rms"][fit["grid"].index(fit["best"])]
+
+
+def _hashin_shtrikman(result):
+    """The bound kappa 2 (1 - p) / (2 + p) at p less POROSITY_SIGMAS standard errors."""
+    from refdem.effective import POROSITY_SIGMAS
+
+    p, error = result.porosity
+    low = p - POROSITY_SIGMAS * error
+    return result.conductivity * 2 * (1 - low) / (2 + low)
+
+
+def test_a_value_above_the_hashin_shtrikman_bound_is_flagged():
+    # The densest bundled snapshot with the study's necks (constant volume and the
+    # correction): docs/continuum.md reports the exact model above the bound there.
+    from refdem.samples.snapshots import paper_snapshots
+
+    scene = refdem.prepare(paper_snapshots()[3])
+    result = multicontact_exact.solve(scene, conductivity=2.0)
+    bound = _hashin_shtrikman(result)
+    assert result.value > bound
+    assert result.bounds["hashin_shtrikman_upper"] == pytest.approx(bound, rel=1e-12)
+    assert len(result.warnings) >= 1 and "Hashin-Shtrikman" in result.warnings[0]
+    assert "exact multicontact" in result.warnings[0]
+
+
+def test_a_loose_packing_below_the_bounds_has_no_warning():
+    scene = refdem.prepare(refdem.gallery.random_packing(3000, seed=3), neck="geometric",
+                           correction=False)
+    result = multicontact_exact.solve(scene, conductivity=2.0)
+    assert result.value < _hashin_shtrikman(result) < result.conductivity
+    assert result.warnings == ()
