@@ -37,8 +37,18 @@ def components(pairs: np.ndarray, n: int) -> tuple[int, np.ndarray]:
     labels : (n,) int ndarray
         Component label of each node [-].
     """
-    count, labels = connected_components(adjacency(pairs, np.ones(pairs.shape[0]), n),
-                                         directed=False)
+    # One direction of each branch suffices for directed=False (scipy follows
+    # edges both ways), and the graph needs neither sorted columns nor summed
+    # repeats: CSR by rows straight from the branch list (a stable argsort,
+    # linear on the row-sorted lists refdem.find_contacts returns) instead of
+    # the symmetric adjacency's COO conversion (0.2 against 0.4-0.7 s at 3.7M).
+    pairs = np.asarray(pairs)
+    rows, cols = pairs[:, 0], pairs[:, 1]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+    graph = sp.csr_matrix((np.ones(rows.size), cols[np.argsort(rows, kind="stable")], indptr),
+                          shape=(n, n))
+    count, labels = connected_components(graph, directed=False)
     return int(count), labels
 
 

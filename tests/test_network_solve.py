@@ -156,3 +156,31 @@ def test_no_path_is_an_error():
 def test_reduce_network_rejects_overlapping_electrodes():
     with pytest.raises(refdem.errors.ElectrodeError, match="both electrodes"):
         reduce_network(np.array([[0, 1]]), 2, np.array([0, 1]), np.array([1]))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_components_match_a_naive_union_find(seed):
+    """refdem.reduction.components against union-find kept here, on branch lists in either
+    order, unsorted, with repeats, self-loops and isolated nodes: the same partition."""
+    from refdem.reduction import components
+
+    rng = np.random.default_rng(seed)
+    n = 400
+    pairs = rng.integers(0, n, size=(300, 2))           # either order, repeats, self-loops
+    pairs = np.vstack([pairs, pairs[:20], pairs[:20, ::-1]])
+    parent = list(range(n))
+
+    def root(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for a, b in pairs.tolist():
+        parent[root(a)] = root(b)
+    naive = np.array([root(a) for a in range(n)])
+    count, labels = components(pairs, n)
+    assert count == np.unique(naive).size
+    # the same partition: the label pairs (naive, refdem) are one-to-one
+    assert np.unique(np.column_stack([naive, labels]), axis=0).shape[0] == count
+    assert components(np.empty((0, 2), dtype=np.int64), 3)[0] == 3
