@@ -107,10 +107,15 @@ calibration mat-vec at CPU/wall 0.3-0.5. Wall times there are 2-4x the CPU
 times; the CPU columns (summed over refdem's threads) and the same-run ratios
 of `bench_baseline` are the numbers to compare.
 
-The aggregation runs (2026-12-23, 19:33-20:30 UTC: `bench_aggregation`,
-`bench_pipeline`, `bench_scale`, `bench_baseline --name bench_aggregation_baseline`,
-`bench_peer`) were made on a quiet machine (load averages 1-2.5, calibration mat-vec at
-CPU/wall 1.0, one benchmark at a time); the other tables are from the runs above.
+The aggregation runs (2026-12-23, UTC) were made one benchmark at a time on an
+otherwise idle machine (load averages 0.5-2.5, CPU/wall of the calibration
+mat-vec 1.0): `bench_aggregation` at 19:33 and `profile_pipeline` at 20:47 on
+the code before the faster `reduction.components`, `bench_pipeline`,
+`bench_scale`, `bench_baseline --name bench_aggregation_baseline` and
+`bench_peer` at 20:50-21:12 on the final code. During the later runs the
+calibration mat-vec itself slowed from 0.6-0.7 ms to 0.9-1.1 ms (the host,
+not refdem: the same-run ratios are the numbers to compare); the other
+tables are from the runs above.
 """
 
 
