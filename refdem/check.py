@@ -48,10 +48,18 @@ The limits:
   ``KIRCHHOFF_SAFETY * sqrt(rtol * max_i D_i * |dV| / |I|)`` for the
   iterative ones: ``|r_i| = |(K e)_i| <= sqrt(D_i) ||e||_K`` (Cauchy-Schwarz
   in the energy inner product) and their rule bounds ``||e||_K^2 <= rtol P``.
-- ``excursion <= max(EXCURSION_FLOOR, EXCURSION_ROUNDOFF * B)``, plus
-  ``sqrt(rtol)`` for the iterative methods (the potential error an energy
-  error ``rtol P`` allows at a node whose resistance to the electrodes is
-  about the network's).
+- ``excursion <= max(EXCURSION_FLOOR, EXCURSION_ROUNDOFF * B,
+  min(EXCURSION_ROUNDOFF * W / |dV|, EXCURSION_CAP))``, plus ``sqrt(rtol)`` for the iterative
+  methods (the potential error an energy error ``rtol P`` allows at a node
+  whose resistance to the electrodes is about the network's).  ``W`` is the
+  direct solve's forward-error bound of the potentials
+  (:attr:`refdem.solvers.SolverReport.potential_roundoff`, ``eps max_i
+  (K_uu^-1 (|K_uu| |x| + |b|))_i``; 0 for the iterative methods): a node
+  whose exact potential lies within round-off of an electrode's may be
+  computed just outside it.  ``B`` alone is a bound for the currents, not
+  the potentials: it let 10 of 3140 random networks of 5-200 nodes with a
+  contrast of only 1e4 be refused (excursions 2e-14 to 2.6e-12 dV, all
+  below 0.1 W / dV).
 
 ``B`` sums over every node that carries current, electrode nodes included
 (their sums are the electrode currents).  Measured on every solve of the
@@ -74,7 +82,8 @@ if TYPE_CHECKING:
     from .solution import Solution
 
 __all__ = ["SolutionCheck", "check_solution", "ITERATIVE_METHODS", "AGREEMENT_ROUNDOFF", "AGREEMENT_CAP",
-           "KIRCHHOFF_ROUNDOFF", "KIRCHHOFF_SAFETY", "EXCURSION_ROUNDOFF", "EXCURSION_FLOOR"]
+           "KIRCHHOFF_ROUNDOFF", "KIRCHHOFF_SAFETY", "EXCURSION_ROUNDOFF", "EXCURSION_FLOOR",
+           "EXCURSION_CAP"]
 
 EPS = float(np.finfo(float).eps)
 #: Factor on the round-off bound B for the current agreement: two electrode
@@ -92,6 +101,9 @@ KIRCHHOFF_SAFETY = 10.0
 EXCURSION_ROUNDOFF = 16.0
 #: Smallest excursion limit: potentials near dV are rounded to eps |dV| [-].
 EXCURSION_FLOOR = 64 * EPS
+#: Largest excursion the direct solve's own potential round-off may excuse: a potential
+#: further outside the electrode range than this is refused, whatever the bound says [-].
+EXCURSION_CAP = 1e-8
 
 #: Methods (SolverReport.name) that stop on a rule of rtol rather than solve to round-off.
 ITERATIVE_METHODS = ("cg", "amg", "cg+amg", "aggregation", "aggregation+amg", "explicit")
@@ -203,7 +215,8 @@ def check_solution(solution: Solution, *, rtol: float) -> SolutionCheck:
                 -float(np.sum(net[solution.bottom])))
     agreement = max(abs(value - signed) for value in measured) / current
     kirchhoff_limit = KIRCHHOFF_ROUNDOFF * EPS * float(np.max(rho[free], initial=0.0)) / current
-    excursion_limit = max(EXCURSION_FLOOR, EXCURSION_ROUNDOFF * roundoff)
+    excursion_limit = max(EXCURSION_FLOOR, EXCURSION_ROUNDOFF * roundoff, min(
+        EXCURSION_ROUNDOFF * solution.report.potential_roundoff / abs(voltage), EXCURSION_CAP))
     if iterative:
         kirchhoff_limit += KIRCHHOFF_SAFETY * math.sqrt(
             rtol * float(np.max(degree[free], initial=0.0)) * abs(voltage) / current)

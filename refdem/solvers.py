@@ -48,6 +48,8 @@ __all__ = ["SolverReport", "Problem", "CurrentForms", "SOLVERS", "AUTO_DIRECT_LI
 #: that is not enough (ill-conditioned networks), goes on with AMG-preconditioned
 #: CG from where it stopped (docs/performance.md).
 AUTO_DIRECT_LIMIT = 5_000
+#: Unit round-off of float64 [-].
+EPS = float(np.finfo(float).eps)
 #: Iteration budget of the first (Jacobi-CG) stage of ``solver="auto"``.
 AUTO_CG_BUDGET = 3_000
 #: From this many unknowns on, ``solver="auto"`` starts with "aggregation", not "cg".
@@ -87,6 +89,13 @@ class SolverReport:
         Whether the stopping rule was met.
     history : dict of str to ndarray
         Per-iteration records where the method keeps them.
+    potential_roundoff : float
+        For a direct solve, ``eps max_i w_i`` with ``w = K_uu^-1 (|K_uu| |x| + |b|)``
+        (one more solve with the factor) [V]: the first-order bound on the
+        potentials' error of a componentwise backward-stable solve (Oettli-Prager,
+        Skeel; one step of iterative refinement makes the factorisation so), up to
+        a small constant; ``K_uu^-1 >= 0`` (a Stieltjes matrix), so no absolute
+        value is needed.  0 for the iterative methods, whose error is rtol's.
     """
 
     x: np.ndarray
@@ -97,6 +106,7 @@ class SolverReport:
     seconds: float
     converged: bool = True
     history: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    potential_roundoff: float = 0.0
 
     def __post_init__(self) -> None:
         self.x.flags.writeable = False
@@ -299,9 +309,14 @@ def _factorise_and_solve(problem: Problem, backend: str, start: float) -> Solver
     residual = rhs - matrix @ x
     power = problem.forms.power(x, residual)
     estimate = abs(float(residual @ x)) / power if power > 0 else np.inf
+    # |K_uu| |x| = 2 D |x| - K_uu |x| (positive diagonal D, non-positive off-diagonal).
+    magnitude = np.abs(x)
+    scale = 2.0 * matrix.diagonal() * magnitude - matrix @ magnitude + np.abs(rhs)
+    bound = EPS * float(np.max(np.abs(apply(scale)), initial=0.0))
     return SolverReport(x=x, name=f"direct-{backend}", iterations=2,
                         residual_norm=float(np.linalg.norm(residual)),
-                        error_estimate=estimate, seconds=time.perf_counter() - start)
+                        error_estimate=estimate, seconds=time.perf_counter() - start,
+                        potential_roundoff=bound)
 
 
 def _smallest_ritz_value(alphas: list[float], betas: list[float]) -> float:

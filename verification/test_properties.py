@@ -157,6 +157,32 @@ def test_reciprocity_and_linearity(seed, n, scale, sign, k_scale):
     assert np.max(np.abs(stronger.potentials[both] - base.potentials[both])) <= EXACT
 
 
+#: Networks whose direct solve the maximum-principle check refused before it knew the
+#: potentials' own round-off (SolverReport.potential_roundoff): (seed, n, conductance scale).
+NEAR_ELECTRODE_CASES = ((126, 76, 10.0), (209, 139, 1.0), (965, 86, 1000.0), (732, 16, 1.0),
+                        (709, 73, 1.0))
+
+
+@pytest.mark.parametrize(("seed", "n", "k_scale"), NEAR_ELECTRODE_CASES)
+def test_potentials_within_round_off_of_an_electrode_are_accepted_and_right(seed, n, k_scale):
+    """Nodes whose exact potential lies within ~1e-12 dV of an electrode's: the direct
+    solve may put them just outside [0, dV] (up to 2.6e-12 dV here); the check accepts
+    that, and the potentials are within the reported bound of a 60-digit mpmath solve."""
+    from prop_networks import mpmath_currents
+
+    base = _circuit(seed, n)
+    circuit = base.with_conductances(base.network.conductances * k_scale)
+    solution = solve_network(circuit, 1.0, method="direct")
+    assert solution.check.passed
+    bound = solution.report.potential_roundoff
+    assert bound > 0
+    _, _, exact = mpmath_currents(circuit, 1.0)
+    active = np.flatnonzero(solution.reduction.active)
+    error = max(abs(solution.potentials[i] - float(exact[i])) for i in active)
+    assert error <= bound
+    assert solution.check.excursion <= error  # an excursion is the error at a node near 0 or dV
+
+
 # --------------------------------------------------------------------------
 # Rayleigh monotonicity
 
