@@ -43,8 +43,41 @@ POROSITY_SIGMAS = 3.0
 NeckRule = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
+class PorosityBounds:
+    """The porosity bounds of a result: ``porosity``, ``bounds`` and ``warnings``.
+
+    The result has ``value`` and ``conductivity`` [S/m] and ``scene`` (None: no
+    porosity, so no porosity bound).  Shared by :class:`Effective` and
+    :class:`refdem.multicontact_exact.ExactResult`; :attr:`BOUND_LABEL` names the
+    value in the warnings.
+    """
+
+    BOUND_LABEL = "kappa_eff"
+
+    @functools.cached_property
+    def porosity(self) -> tuple[float, float] | None:
+        """Porosity of the union of the spheres in the domain and its standard error [-].
+
+        None without a scene.  Monte Carlo with :data:`POROSITY_SAMPLES`
+        points (seed 0, so repeatable).
+        """
+        if self.scene is None:
+            return None
+        return self.scene.packing.union_porosity(samples=POROSITY_SAMPLES, seed=0)
+
+    @property
+    def bounds(self) -> dict[str, float | None]:
+        """Upper bounds on kappa_eff for the porosity [S/m] (:func:`porosity_bounds`)."""
+        return porosity_bounds(self.porosity, self.conductivity)
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """One line per bound the value exceeds (empty if none): physically impossible results."""
+        return tuple(bound_warnings(self.value, self.bounds, what=self.BOUND_LABEL))
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
-class Effective:
+class Effective(PorosityBounds):
     """The effective conductivity of a packing and how it was obtained.
 
     Sign convention: the top electrode is at ``voltage``, the bottom one at
@@ -212,28 +245,6 @@ class Effective:
     def check(self):
         """The check of the solution (:class:`refdem.check.SolutionCheck`)."""
         return self.solution.check
-
-    # ---------------------------------------------------------------- bounds
-    @functools.cached_property
-    def porosity(self) -> tuple[float, float] | None:
-        """Porosity of the union of the spheres in the domain and its standard error [-].
-
-        None without a scene.  Monte Carlo with :data:`POROSITY_SAMPLES`
-        points (seed 0, so repeatable).
-        """
-        if self.scene is None:
-            return None
-        return self.scene.packing.union_porosity(samples=POROSITY_SAMPLES, seed=0)
-
-    @property
-    def bounds(self) -> dict[str, float | None]:
-        """Upper bounds on kappa_eff for the porosity [S/m] (:func:`porosity_bounds`)."""
-        return porosity_bounds(self.porosity, self.conductivity)
-
-    @property
-    def warnings(self) -> tuple[str, ...]:
-        """One line per bound the value exceeds (empty if none): physically impossible results."""
-        return tuple(bound_warnings(self.value, self.bounds))
 
     # ---------------------------------------------------------------- per item
     def branch_currents(self) -> np.ndarray:

@@ -43,7 +43,6 @@ the scalable model.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import time
 
 import numpy as np
@@ -52,6 +51,7 @@ import scipy.sparse.linalg as spla
 
 from . import multicontact
 from .conductance import GrainBoundary, check_conductivity
+from .effective import PorosityBounds, interior_value
 from .errors import ConvergenceError, InputError
 from .packing import Packing
 from .scene import Scene, check_layer, prepare
@@ -70,7 +70,7 @@ CHECK_TOLERANCE = 1e-8
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class ExactResult:
+class ExactResult(PorosityBounds):
     """The exact multicontact model's solution.
 
     Attributes
@@ -131,32 +131,7 @@ class ExactResult:
     conductivity: float = float("nan")
     scene: Scene | None = dataclasses.field(default=None, repr=False)
 
-    @functools.cached_property
-    def porosity(self) -> tuple[float, float] | None:
-        """Union porosity of the spheres in the domain and its standard error [-].
-
-        As :attr:`refdem.Effective.porosity` (Monte Carlo, seed 0); None without a scene.
-        """
-        from .effective import POROSITY_SAMPLES
-
-        if self.scene is None:
-            return None
-        return self.scene.packing.union_porosity(samples=POROSITY_SAMPLES, seed=0)
-
-    @property
-    def bounds(self) -> dict[str, float | None]:
-        """Upper bounds on kappa_eff for the porosity [S/m] (:func:`refdem.effective.porosity_bounds`)."""
-        from .effective import porosity_bounds
-
-        return porosity_bounds(self.porosity, self.conductivity)
-
-    @property
-    def warnings(self) -> tuple[str, ...]:
-        """One line per bound the value exceeds (empty if none): physically impossible results."""
-        from .effective import bound_warnings
-
-        return tuple(bound_warnings(self.value, self.bounds,
-                                    what="kappa_eff (exact multicontact model)"))
+    BOUND_LABEL = "kappa_eff (exact multicontact model)"
 
     def __repr__(self) -> str:
         return (f"ExactResult(value={self.value:.6g} S/m, value_interior="
@@ -272,8 +247,6 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
     branch = np.zeros(len(pairs))
     branch[contacts] = k_c * (jump @ x)
     value = current * scene.length / (scene.area * voltage)
-    from .effective import interior_value
-
     interior, window = interior_value(scene, potentials, current, scene.area)
     return ExactResult(value=float(value), value_interior=interior, interior_window=window,
                        current=current, voltage=float(voltage), potentials=potentials,
