@@ -208,23 +208,28 @@ def reduce_network(pairs: np.ndarray, n: int, top: np.ndarray, bottom: np.ndarra
     pruned_parents: list[np.ndarray] = []
     pruned_rounds: list[np.ndarray] = []
     if prune:
-        degree = np.bincount(pairs[branch_mask].ravel(), minlength=n)
+        # Degrees on the live branches: every branch's ends, less the few
+        # branches that touch a floating node (no (m, 2) copy of the list).
+        degree = np.bincount(pairs.ravel(), minlength=n)
+        dead = np.flatnonzero(~branch_mask)
+        if dead.size:
+            degree -= np.bincount(pairs[dead].ravel(), minlength=n)
+        first, second = pairs[:, 0], pairs[:, 1]
         while True:
             leaves = active & ~fixed & (degree == 1)
             if not leaves.any():
                 break
-            live = np.flatnonzero(branch_mask)
-            ends = pairs[live]
-            leaf_end = leaves[ends]
-            hit = leaf_end.any(axis=1)
+            # The live branches with a leaf end, in branch order: two gathers
+            # per round instead of copying the live branch list.
+            rows = np.flatnonzero((leaves[first] | leaves[second]) & branch_mask)
+            ends = pairs[rows]
             # Two leaves joined to each other form an isolated pair, which a
             # component check would have removed unless it holds no electrode
             # node; that cannot happen in an active component, so each hit
             # branch has exactly one leaf end.
-            rows = live[hit]
-            ends, leaf_end = ends[hit], leaf_end[hit]
-            nodes = np.where(leaf_end[:, 0], ends[:, 0], ends[:, 1])
-            parents = np.where(leaf_end[:, 0], ends[:, 1], ends[:, 0])
+            leaf_first = leaves[ends[:, 0]]
+            nodes = np.where(leaf_first, ends[:, 0], ends[:, 1])
+            parents = np.where(leaf_first, ends[:, 1], ends[:, 0])
             pruned_nodes.append(nodes)
             pruned_parents.append(parents)
             pruned_rounds.append(np.full(nodes.size, len(pruned_rounds), dtype=np.int64))

@@ -158,6 +158,75 @@ def test_reduce_network_rejects_overlapping_electrodes():
         reduce_network(np.array([[0, 1]]), 2, np.array([0, 1]), np.array([1]))
 
 
+
+
+def _naive_reduction(pairs, n, top, bottom):
+    """Floating nodes by breadth-first search, then leaves removed one round at a time."""
+    neighbours = [set() for _ in range(n)]
+    for k, (a, b) in enumerate(pairs):
+        neighbours[a].add((b, k))
+        neighbours[b].add((a, k))
+    label = [-1] * n
+    for start in range(n):
+        if label[start] < 0:
+            label[start], queue = start, [start]
+            while queue:
+                node = queue.pop()
+                for other, _ in neighbours[node]:
+                    if label[other] < 0:
+                        label[other] = start
+                        queue.append(other)
+    conducting = {label[t] for t in top} & {label[b] for b in bottom}
+    active = {v for v in range(n) if label[v] in conducting}
+    live = {k for k, (a, b) in enumerate(pairs) if a in active and b in active}
+    fixed = set(top) | set(bottom)
+    pruned, round_ = set(), 0
+    while True:
+        leaves = [v for v in active - fixed
+                  if sum(1 for _, k in neighbours[v] if k in live) == 1]
+        if not leaves:
+            break
+        for v in leaves:
+            (parent, k), = [(o, k) for o, k in neighbours[v] if k in live]
+            pruned.add((v, parent, round_))
+            live.discard(k)
+        active -= set(leaves)
+        round_ += 1
+    return active, pruned, live, {v for v in range(n) if label[v] not in conducting}
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_reduction_matches_naive_search_and_pruning(seed):
+    # A random core, trees (chains and forks) hanging from it, floating
+    # clusters and isolated nodes, in a shuffled branch order.
+    rng = np.random.default_rng(seed)
+    core = int(rng.integers(8, 40))
+    edges = [(int(a), int(b)) for a, b in rng.integers(0, core, (3 * core, 2)) if a != b]
+    edges += [(k, k + 1) for k in range(core - 1)]  # the core is connected
+    n = core
+    for _ in range(int(rng.integers(1, 10))):  # trees of depth up to 5
+        parent = int(rng.integers(0, n))
+        for _ in range(int(rng.integers(1, 6))):
+            edges.append((parent, n))
+            parent = n if rng.random() < 0.7 else parent
+            n += 1
+    for _ in range(int(rng.integers(0, 4))):  # floating chains
+        size = int(rng.integers(1, 5))
+        edges += [(n + k, n + k + 1) for k in range(size - 1)]
+        n += size
+    n += int(rng.integers(0, 3))  # isolated nodes
+    pairs = np.array(edges)[rng.permutation(len(edges))]
+    flip = rng.random(len(pairs)) < 0.5  # either end first
+    pairs[flip] = pairs[flip][:, ::-1]
+    top, bottom = np.array([0]), np.array([core - 1])
+    reduction = reduce_network(pairs, n, top, bottom)
+    active, pruned, live, floating = _naive_reduction(pairs.tolist(), n, [0], [core - 1])
+    assert set(np.flatnonzero(reduction.active).tolist()) == active
+    assert set(np.flatnonzero(reduction.floating).tolist()) == floating
+    assert set(reduction.branches.tolist()) == live
+    assert set(zip(reduction.pruned_nodes.tolist(), reduction.pruned_parents.tolist(),
+                   reduction.pruned_rounds.tolist(), strict=True)) == pruned
+    assert len(pruned) > 0
 @pytest.mark.parametrize("seed", range(4))
 def test_components_match_a_naive_union_find(seed):
     """refdem.reduction.components against union-find kept here, on branch lists in either
