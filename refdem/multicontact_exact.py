@@ -50,19 +50,27 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import multicontact
+from .affine_aggregation import AffineAggregationCycle, block_matrix
 from .conductance import GrainBoundary, check_conductivity
 from .effective import PorosityBounds, interior_value
 from .errors import ConvergenceError, InputError
 from .packing import Packing
 from .scene import Scene, check_layer, prepare
 
-__all__ = ["BODY_STIFFNESS", "ExactResult", "solve", "effective_conductivity"]
+__all__ = ["AUTO_DIRECT_LIMIT", "BODY_STIFFNESS", "ExactResult", "SOLVERS", "solve",
+           "effective_conductivity"]
 
 #: beta: the body stiffness ``beta kappa V_i`` of the exact model [-], fitted on the 11
 #: lattice cells (simple cubic r/s 0.52-0.7, BCC 0.44-0.48, FCC 0.37-0.44) against the
 #: continuum (``calibration`` in scripts/continuum_comparison.py, its grid and rms in
 #: docs/multicontact_calibration.json; docs/continuum.md).
 BODY_STIFFNESS = 1.3
+
+#: The methods of :func:`solve` [-].
+SOLVERS = ("auto", "direct", "cg")
+#: ``solver="auto"`` factorises up to this many unknowns and runs "cg" above [-]
+#: (docs/continuum.md, "The exact multicontact model": the cross-over measured).
+AUTO_DIRECT_LIMIT = 2_000
 
 #: Largest relative imbalance the solution check accepts (Kirchhoff, I_top + I_bottom,
 #: power against I dV) for a direct solve [-].
@@ -98,13 +106,20 @@ class ExactResult(PorosityBounds):
         Relative imbalances: ``kirchhoff`` (largest free-row residual over I),
         ``currents`` (|I_top + I_bottom| / I), ``power`` (|P - I dV| / P) [-].
     unknowns, nonzeros : int
-        Size of the system solved [-].
+        Size of the system solved: free unknowns, stored entries [-].
     seconds : float
         Assembly and solve time [s].
     conductivity : float
         Bulk conductivity kappa [S/m].
     scene : Scene or None
         The prepared scene solved (for the porosity behind :attr:`bounds`).
+    solver : str
+        "direct" or "cg" (the method :func:`solve` ran) [-].
+    iterations : int
+        CG iterations, or 2 for a direct solve (one refinement step) [-].
+    error_estimate : float
+        For "cg", the stopping rule's bound on the relative error of the
+        current; nan for "direct" [-].
 
     Notes
     -----
@@ -130,6 +145,9 @@ class ExactResult(PorosityBounds):
     seconds: float
     conductivity: float = float("nan")
     scene: Scene | None = dataclasses.field(default=None, repr=False)
+    solver: str = "direct"
+    iterations: int = 1
+    error_estimate: float = float("nan")
 
     BOUND_LABEL = "kappa_eff (exact multicontact model)"
 
@@ -139,20 +157,42 @@ class ExactResult(PorosityBounds):
                 f"{self.unknowns} unknowns)")
 
 
-def _system(geo: multicontact.Geometry, k_c: np.ndarray, kappa: float, n: int) -> sp.csr_matrix:
-    """The energy's matrix on (V_0..V_n-1, E_0x, E_0y, E_0z, ...): B^T diag(K_c) B + bodies."""
-    pairs, normal, arms = geo.pairs, geo.normals, geo.arms
-    m = len(k_c)
-    rows = np.repeat(np.arange(m), 8)
-    cols = np.column_stack([pairs[:, 0], pairs[:, 1]]
-                           + [n + 3 * pairs[:, 0] + a for a in range(3)]
-                           + [n + 3 * pairs[:, 1] + a for a in range(3)])
-    vals = np.column_stack([np.ones(m), -np.ones(m)]
-                           + [arms[:, 0] * normal[:, a] for a in range(3)]
-                           + [arms[:, 1] * normal[:, a] for a in range(3)])
-    jump = sp.csr_matrix((vals.ravel(), (rows, cols.ravel())), shape=(m, 4 * n))
-    bodies = sp.diags(np.concatenate([np.zeros(n), np.repeat(kappa * geo.volumes, 3)]))
-    return (jump.T @ sp.diags(k_c) @ jump + bodies).tocsr(), jump
+def _blocks(geo: multicontact.Geometry, k_c: np.ndarray, kappa: float, number: np.ndarray,
+            count: int) -> sp.bsr_matrix:
+    """The energy's matrix, 4 x 4 blocks per particle (V_i, E_i) interleaved: J^T diag(K_c) J + bodies.
+
+    ``number`` is each particle's block (-1 where removed); the port jump of
+    contact k is ``u_i . X_i + u_j . X_j`` with ``u_i = (1, ell_i n)`` and
+    ``u_j = (-1, ell_j n)``.
+    """
+    bi, bj = number[geo.pairs[:, 0]], number[geo.pairs[:, 1]]
+    u_i = np.column_stack([np.ones(k_c.size), geo.arms[:, :1] * geo.normals])
+    u_j = np.column_stack([-np.ones(k_c.size), geo.arms[:, 1:] * geo.normals])
+    weighted = k_c[:, None] * u_i
+    bodies = np.zeros((count, 4, 4))
+    inside = number >= 0
+    bodies[number[inside], np.arange(1, 4)[:, None], np.arange(1, 4)[:, None]] = \
+        kappa * geo.volumes[inside]
+    rows = np.concatenate([bi, bj, bi, bj, np.arange(count)])
+    cols = np.concatenate([bi, bj, bj, bi, np.arange(count)])
+    blocks = np.concatenate([weighted[:, :, None] * u_i[:, None, :],
+                             (k_c[:, None] * u_j)[:, :, None] * u_j[:, None, :],
+                             weighted[:, :, None] * u_j[:, None, :],
+                             (k_c[:, None] * u_j)[:, :, None] * u_i[:, None, :], bodies])
+    return block_matrix(rows, cols, blocks, count)
+
+
+def _dirichlet(matrix: sp.bsr_matrix, fixed: np.ndarray) -> sp.bsr_matrix:
+    """``matrix`` with the rows and columns of the ``fixed`` unknowns replaced by the identity's."""
+    nb = matrix.shape[0] // 4
+    rows = np.repeat(np.arange(nb), np.diff(matrix.indptr))
+    keep = (~fixed).reshape(nb, 4).astype(float)
+    data = matrix.data * keep[rows][:, :, None] * keep[matrix.indices][:, None, :]
+    diagonal = np.flatnonzero(rows == matrix.indices)
+    on = fixed.reshape(nb, 4)[rows[diagonal]]
+    block, component = np.nonzero(on)
+    data[diagonal[block], component, component] = 1.0
+    return sp.bsr_matrix((data, matrix.indices, matrix.indptr), shape=matrix.shape)
 
 
 def _factor(matrix: sp.csr_matrix):
@@ -167,9 +207,66 @@ def _factor(matrix: sp.csr_matrix):
     return lu.solve
 
 
+class _Forms:
+    """Electrode currents and power of an iterate (the forms :func:`refdem.solvers._pcg` reads).
+
+    With ``X = x + x_p`` (``x`` zero on the fixed unknowns), ``I_top`` is the
+    sum of ``(A X)`` over the top electrode's ``V`` rows, ``c + w . x``, and
+    ``P = X . A X = P_0 - x . (b + r)`` with ``b = -(A x_p)`` off the fixed
+    unknowns and ``r = b - A x``, as :class:`refdem.solvers.CurrentForms`.
+    """
+
+    def __init__(self, full: sp.bsr_matrix, prescribed: np.ndarray, rhs: np.ndarray,
+                 fixed: np.ndarray, top_rows: np.ndarray, bottom_rows: np.ndarray,
+                 voltage: float, system) -> None:
+        flows = full @ prescribed
+        self.power_offset = float(prescribed @ flows)
+        self.rhs, self.voltage, self.system = rhs, voltage, system
+        for side, rows in (("top", top_rows), ("bottom", bottom_rows)):
+            indicator = np.zeros(prescribed.size)
+            indicator[rows] = 1.0
+            weights = full @ indicator
+            weights[fixed] = 0.0
+            setattr(self, f"{side}_constant", float(flows[rows].sum()))
+            setattr(self, f"{side}_weights", weights)
+
+    def electrode_currents(self, x: np.ndarray) -> tuple[float, float]:
+        return (self.top_constant + float(self.top_weights @ x),
+                self.bottom_constant + float(self.bottom_weights @ x))
+
+    def power(self, x: np.ndarray, residual: np.ndarray | None = None) -> float:
+        if residual is None:
+            residual = self.rhs - self.system.matrix @ x
+        return float(self.power_offset - (x @ self.rhs + x @ residual))
+
+    def mismatch(self, x: np.ndarray, power: float) -> float:
+        if not power > 0:
+            return np.inf
+        i_top, i_bottom = self.electrode_currents(x)
+        i_energy = power / self.voltage
+        return max(abs(i_top + i_bottom), abs(i_top - i_energy),
+                   abs(-i_bottom - i_energy)) / abs(i_energy)
+
+
+def _iterative(matrix: sp.bsr_matrix, rhs: np.ndarray, fixed: np.ndarray, centres: np.ndarray,
+               forms: _Forms, rtol: float, max_iterations: int | None):
+    """CG preconditioned by :class:`refdem.affine_aggregation.AffineAggregationCycle`."""
+    import types
+
+    from .solvers import _pcg
+
+    start = time.perf_counter()
+    cycle = AffineAggregationCycle(matrix, centres, fixed=fixed)
+    system = forms.system
+    problem = types.SimpleNamespace(system=system, forms=forms, rtol=rtol)
+    budget = max_iterations or max(200, rhs.size // 100)
+    return _pcg(problem, cycle, "affine-aggregation", budget, start, None)
+
+
 def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
           grain_boundary: GrainBoundary | None = None,
-          body_stiffness: float = BODY_STIFFNESS) -> ExactResult:
+          body_stiffness: float = BODY_STIFFNESS, solver: str = "auto",
+          rtol: float = 1e-8, max_iterations: int | None = None) -> ExactResult:
     """Solve the exact multicontact model on a prepared scene.
 
     Parameters
@@ -186,6 +283,17 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
         Grain-boundary layer (Eq. 26), in series with the ports of each contact.
     body_stiffness : float
         beta [-] (:data:`BODY_STIFFNESS`).
+    solver : {"auto", "direct", "cg"}
+        "direct": sparse Cholesky (CHOLMOD, else SuperLU) with one refinement
+        step; "cg": conjugate gradients preconditioned by the affine-aggregation
+        V-cycle (:mod:`refdem.affine_aggregation`) with refdem's stopping
+        rule (:mod:`refdem.solvers`: the relative error of the current is
+        below ``rtol``); "auto": "direct" up to :data:`AUTO_DIRECT_LIMIT`
+        unknowns, else "cg".
+    rtol : float
+        Target relative accuracy of the current for "cg" [-], in (0, 1).
+    max_iterations : int, optional
+        Iteration budget of "cg" [-].
 
     Returns
     -------
@@ -194,12 +302,19 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
     Raises
     ------
     ConvergenceError
-        If the solution fails its check (:data:`CHECK_TOLERANCE`).
+        If "cg" does not meet ``rtol`` within its budget, or the solution
+        fails its check (:data:`CHECK_TOLERANCE` for "direct", ``4 rtol``
+        for "cg"; Kirchhoff's law at every free row for "direct" only).
     """
     start = time.perf_counter()
     kappa = check_conductivity(conductivity)
     if not (isinstance(voltage, (int, float)) and np.isfinite(voltage) and voltage > 0):
         raise InputError(f"voltage must be a finite number > 0, got {voltage!r}")
+    if solver not in SOLVERS:
+        raise InputError(f"unknown solver {solver!r} for the exact multicontact model; use one "
+                         f"of {', '.join(map(repr, SOLVERS))}")
+    if not (isinstance(rtol, float | int) and 0 < rtol < 1):
+        raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
     check_layer(grain_boundary, scene.packing.radii)
     p = scene.packing
     n = p.n
@@ -214,55 +329,87 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
     if grain_boundary is not None:
         resistance = resistance + 1.0 / grain_boundary.conductances(geo.neck_radii, kappa)
     k_c = 1.0 / resistance
-    matrix, jump = _system(geo, k_c, kappa, n)
 
     active = scene.reduction.active
-    top, bottom = scene.top, scene.bottom
-    fixed = np.zeros(4 * n, dtype=bool)
-    fixed[top] = fixed[bottom] = True
-    keep = np.concatenate([active, np.repeat(active, 3)])
-    free = np.flatnonzero(keep & ~fixed)
-    x = np.zeros(4 * n)
-    x[top] = float(voltage)
-    block = matrix[free]
-    rhs = -(block[:, fixed] @ x[fixed])
-    a_ff = block[:, free]
-    apply = _factor(a_ff)
-    x[free] = apply(rhs)
-    x[free] += apply(rhs - a_ff @ x[free])
-    flows = matrix @ x
-    i_top, i_bottom = float(flows[top].sum()), float(flows[bottom].sum())
+    particles = np.flatnonzero(active)
+    count = particles.size
+    number = np.full(n, -1, dtype=np.int64)
+    number[particles] = np.arange(count)
+    full = _blocks(geo, k_c, kappa, number, count)
+    # Electrode particles removed by the reduction (floating) hold no block.
+    top_rows, bottom_rows = (4 * number[side][number[side] >= 0]
+                             for side in (scene.top, scene.bottom))
+    fixed = np.zeros(4 * count, dtype=bool)
+    fixed[top_rows] = fixed[bottom_rows] = True
+    prescribed = np.zeros(4 * count)
+    prescribed[top_rows] = float(voltage)
+    rhs = -(full @ prescribed)
+    rhs[fixed] = 0.0
+    padded = _dirichlet(full, fixed)
+    unknowns = int(np.count_nonzero(~fixed))
+    method = solver if solver != "auto" else ("direct" if unknowns <= AUTO_DIRECT_LIMIT else "cg")
+    if method == "direct":
+        matrix = padded.tocsr()
+        apply = _factor(matrix)
+        x = apply(rhs)
+        x += apply(rhs - matrix @ x)
+        iterations, estimate = 2, float("nan")
+    else:
+        import types
+
+        system = types.SimpleNamespace(matrix=padded.tocsr(), rhs=rhs, voltage=float(voltage))
+        forms = _Forms(full, prescribed, rhs, fixed, top_rows, bottom_rows, float(voltage),
+                       system)
+        report = _iterative(padded, rhs, fixed, p.centers[particles], forms, float(rtol),
+                            max_iterations)
+        x = np.array(report.x)
+        iterations, estimate = report.iterations, report.error_estimate
+    state = x + prescribed
+    flows = full @ state
+    i_top, i_bottom = float(flows[top_rows].sum()), float(flows[bottom_rows].sum())
     current = 0.5 * (i_top - i_bottom)
-    power = float(x @ flows)
+    power = float(state @ flows)
     check = {
-        "kirchhoff": float(np.max(np.abs(flows[free]), initial=0.0) / abs(current)),
+        "kirchhoff": float(np.max(np.abs(flows[~fixed]), initial=0.0) / abs(current)),
         "currents": abs(i_top + i_bottom) / abs(current),
         "power": abs(power - current * voltage) / power,
     }
-    if not (current > 0 and all(v <= CHECK_TOLERANCE for v in check.values())):
-        raise ConvergenceError(f"the exact multicontact solution fails its check: {check} "
-                               f"(tolerance {CHECK_TOLERANCE:g}, I = {current:.3g} A)")
-    potentials = np.where(active, x[:n], np.nan)
-    fields = np.where(active[:, None], x[n:].reshape(n, 3), np.nan)
+    tolerance = CHECK_TOLERANCE if method == "direct" else 4.0 * float(rtol)
+    enforced = check if method == "direct" else {k: check[k] for k in ("currents", "power")}
+    if not (current > 0 and all(v <= tolerance for v in enforced.values())):
+        raise ConvergenceError(f"the exact multicontact solution ({method}) fails its check: "
+                               f"{check} (tolerance {tolerance:g}, I = {current:.3g} A)")
+    blocks = state.reshape(count, 4)
+    potentials = np.full(n, np.nan)
+    potentials[particles] = blocks[:, 0]
+    fields = np.full((n, 3), np.nan)
+    fields[particles] = blocks[:, 1:]
+    u_i = np.column_stack([np.ones(k_c.size), geo.arms[:, :1] * geo.normals])
+    u_j = np.column_stack([-np.ones(k_c.size), geo.arms[:, 1:] * geo.normals])
+    jumps = (np.einsum("ki,ki->k", u_i, blocks[number[geo.pairs[:, 0]]])
+             + np.einsum("ki,ki->k", u_j, blocks[number[geo.pairs[:, 1]]]))
     branch = np.zeros(len(pairs))
-    branch[contacts] = k_c * (jump @ x)
+    branch[contacts] = k_c * jumps
     value = current * scene.length / (scene.area * voltage)
     interior, window = interior_value(scene, potentials, current, scene.area)
     return ExactResult(value=float(value), value_interior=interior, interior_window=window,
                        current=current, voltage=float(voltage), potentials=potentials,
                        fields=fields, contact_currents=branch, body_stiffness=float(body_stiffness),
-                       check=check, unknowns=int(free.size), nonzeros=int(a_ff.nnz),
-                       seconds=time.perf_counter() - start, conductivity=kappa, scene=scene)
+                       check=check, unknowns=unknowns, nonzeros=int(padded.nnz),
+                       seconds=time.perf_counter() - start, conductivity=kappa, scene=scene,
+                       solver=method, iterations=int(iterations), error_estimate=estimate)
 
 
 def effective_conductivity(packing: Packing, *, conductivity: float,
                            neck: str = "constant_volume", correction: bool = True, axis: int = 2,
                            grain_boundary: GrainBoundary | None = None, voltage: float = 1.0,
-                           body_stiffness: float = BODY_STIFFNESS) -> ExactResult:
+                           body_stiffness: float = BODY_STIFFNESS, solver: str = "auto",
+                           rtol: float = 1e-8) -> ExactResult:
     """kappa_eff of a packing in the exact multicontact model (:func:`refdem.prepare`, then :func:`solve`).
 
     Parameters as :func:`refdem.effective_conductivity` and :func:`solve`.
     """
     scene = prepare(packing, neck=neck, correction=correction, axis=axis)
     return solve(scene, conductivity=conductivity, voltage=voltage,
-                 grain_boundary=grain_boundary, body_stiffness=body_stiffness)
+                 grain_boundary=grain_boundary, body_stiffness=body_stiffness, solver=solver,
+                 rtol=rtol)

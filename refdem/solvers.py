@@ -62,7 +62,7 @@ AUTO_AGGREGATION_BUDGET = 500
 #: neglected tail shrinks like rho^(2d) with rho the contraction per step
 #: (~0.9 for Jacobi-CG here, ~0.1-0.2 for AMG-CG, ~0.5 for aggregation-CG;
 #: docs/performance.md).
-ESTIMATE_DELAY = {"cg": 8, "amg": 3, "aggregation": 4}
+ESTIMATE_DELAY = {"cg": 8, "amg": 3, "aggregation": 4, "affine-aggregation": 3}
 
 
 @dataclasses.dataclass(frozen=True)

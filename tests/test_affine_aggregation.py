@@ -1,0 +1,133 @@
+"""The affine-aggregation preconditioner of the exact multicontact model, and its CG solve."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse as sp
+from numpy.testing import assert_allclose
+
+import refdem
+from refdem import affine_aggregation, multicontact_exact
+from refdem.affine_aggregation import AffineAggregationCycle, block_matrix
+from refdem.errors import InputError
+
+
+def _exact_system(packing):
+    """The padded block system of multicontact_exact.solve, rebuilt through its helpers."""
+    scene = refdem.prepare(packing, neck="geometric", correction=False)
+    p = scene.packing
+    pairs = scene.contacts.pairs
+    geo = refdem.multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]],
+                                       p.radii, scene.necks.neck_radii,
+                                       body_stiffness=multicontact_exact.BODY_STIFFNESS)
+    live = scene.reduction.branches
+    import dataclasses
+    geo = dataclasses.replace(geo, pairs=pairs[live], normals=geo.normals[live],
+                              arms=geo.arms[live], ports=geo.ports[live])
+    k_c = 1.0 / (1.0 / geo.ports[:, 0] + 1.0 / geo.ports[:, 1])
+    particles = np.flatnonzero(scene.reduction.active)
+    number = np.full(p.n, -1)
+    number[particles] = np.arange(particles.size)
+    full = multicontact_exact._blocks(geo, k_c, 1.0, number, particles.size)
+    fixed = np.zeros(4 * particles.size, dtype=bool)
+    for side in (scene.top, scene.bottom):
+        fixed[4 * number[side][number[side] >= 0]] = True
+    return multicontact_exact._dirichlet(full, fixed), fixed, p.centers[particles]
+
+
+def _dense_operator(cycle, size):
+    return np.column_stack([cycle(e) for e in np.eye(size)])
+
+
+def test_block_matrix_sums_repeated_blocks():
+    rng = np.random.default_rng(0)
+    rows, cols = rng.integers(0, 5, 40), rng.integers(0, 5, 40)
+    blocks = rng.normal(size=(40, 4, 4))
+    dense = np.zeros((20, 20))
+    for r, c, b in zip(rows, cols, blocks, strict=True):
+        dense[4 * r:4 * r + 4, 4 * c:4 * c + 4] += b
+    assert_allclose(block_matrix(rows, cols, blocks, 5).toarray(), dense, rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_block_jacobi_bound_and_cycle_spd(seed):
+    # lambda_max(D^-1 A) <= 2 on the finest level and on every Galerkin level (the
+    # module's element argument), and the cycle is a symmetric positive definite operator,
+    # with the electrodes' identity rows, over several levels.
+    packing = refdem.gallery.random_packing(300, seed=seed, overlap=0.1)
+    matrix, fixed, centres = _exact_system(packing)
+    cycle = AffineAggregationCycle(matrix, centres, fixed=fixed, coarsest=40)
+    assert len(cycle.levels) >= 2
+    for level in [*cycle.levels, None]:
+        a = (cycle.coarsest if level is None else level.matrix).toarray()
+        nb = a.shape[0] // 4
+        d = sla.block_diag(*[a[4 * k:4 * k + 4, 4 * k:4 * k + 4] for k in range(nb)])
+        assert np.max(sla.eigh(a, d, eigvals_only=True)) <= 2.0 * (1 + 1e-10)
+    b = _dense_operator(cycle, matrix.shape[0])
+    free = ~fixed
+    b_free = b[np.ix_(free, free)]
+    assert_allclose(b_free, b_free.T, rtol=0, atol=1e-10 * np.abs(b_free).max())
+    assert np.min(np.linalg.eigvalsh(0.5 * (b_free + b_free.T))) > 0
+    # A residual that is zero on the fixed unknowns gives a correction that is zero there.
+    assert np.all(b[np.ix_(fixed, free)] == 0) and np.all(b[np.ix_(free, fixed)] == 0)
+
+
+def test_interpolation_keeps_affine_potentials():
+    # V = v + g.c, E = g on a coarse level interpolates to the same affine field on the fine one.
+    packing = refdem.gallery.random_packing(300, seed=5, overlap=0.1)
+    matrix, fixed, centres = _exact_system(packing)
+    cycle = AffineAggregationCycle(matrix, centres, coarsest=40)
+    level = cycle.levels[0]
+    count = level.count
+    sizes = np.bincount(level.labels, minlength=count)
+    coarse_centres = np.column_stack([np.bincount(level.labels, weights=centres[:, d],
+                                                  minlength=count) / sizes for d in range(3)])
+    g, v = np.array([0.3, -1.2, 2.0]), 0.7
+    coarse = np.column_stack([v + coarse_centres @ g, np.tile(g, (count, 1))])
+    fine = np.einsum("kij,kj->ki", level.interpolation, coarse[level.labels])
+    assert_allclose(fine[:, 0], v + centres @ g, rtol=1e-12)
+    assert_allclose(fine[:, 1:], np.tile(g, (len(centres), 1)), rtol=1e-14)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_cg_agrees_with_the_direct_solve(seed):
+    packing = refdem.gallery.random_packing(3000, seed=seed)
+    scene = refdem.prepare(packing)
+    direct = multicontact_exact.solve(scene, conductivity=3.0e6, solver="direct")
+    for rtol in (1e-6, 1e-10):
+        cg = multicontact_exact.solve(scene, conductivity=3.0e6, solver="cg", rtol=rtol)
+        assert cg.solver == "cg" and cg.iterations > 1
+        # The stopping rule bounds the error of the current by rtol.
+        assert abs(cg.current / direct.current - 1) <= rtol
+        assert cg.error_estimate <= rtol
+        active = np.isfinite(direct.potentials)
+        assert_allclose(cg.potentials[active], direct.potentials[active], rtol=0,
+                        atol=100 * np.sqrt(rtol))
+    assert direct.solver == "direct"
+
+
+def test_auto_picks_by_size():
+    small = refdem.prepare(refdem.gallery.random_packing(500, seed=1))
+    result = multicontact_exact.solve(small, conductivity=1.0)
+    assert result.unknowns <= multicontact_exact.AUTO_DIRECT_LIMIT and result.solver == "direct"
+    big = refdem.prepare(refdem.gallery.random_packing(
+        multicontact_exact.AUTO_DIRECT_LIMIT // 4 + 2000, seed=1))
+    result = multicontact_exact.solve(big, conductivity=1.0)
+    assert result.unknowns > multicontact_exact.AUTO_DIRECT_LIMIT and result.solver == "cg"
+
+
+def test_bad_options_are_refused():
+    scene = refdem.prepare(refdem.gallery.random_packing(200, seed=1))
+    with pytest.raises(InputError, match="unknown solver"):
+        multicontact_exact.solve(scene, conductivity=1.0, solver="amg")
+    for bad in (0.0, 1.0, -1e-3, float("nan"), "1e-6"):
+        with pytest.raises(InputError, match="rtol"):
+            multicontact_exact.solve(scene, conductivity=1.0, rtol=bad)
+    with pytest.raises(refdem.errors.ConvergenceError, match="did not meet"):
+        multicontact_exact.solve(scene, conductivity=1.0, solver="cg", rtol=1e-12,
+                                 max_iterations=2)
+    for bad in (0.0, 1.0):
+        with pytest.raises(ValueError, match="damping"):
+            AffineAggregationCycle(sp.bsr_matrix(np.eye(4), blocksize=(4, 4)), np.zeros((1, 3)),
+                                   damping=bad)
+    assert 0 < affine_aggregation.DAMPING < 1
