@@ -24,7 +24,8 @@ and z, :func:`conductivity_tensor`; periodic packings through ``periodic``,
 minimum-image contacts, and ``homogenisation``).  ``multicontact`` is the
 ``particle_law="multicontact"`` network (one body per particle shared by its
 necks; ``multicontact_exact`` solves the same model with every body's field as
-an unknown, a separate function, not a ``particle_law``), ``continuum`` the
+an unknown, ``particle_law="multicontact-exact"``, preconditioned by
+``affine_aggregation``), ``continuum`` the
 voxel finite-volume solve of the same solid that the networks are compared
 with (docs/continuum.md), ``distributed`` the ``solver="petsc"`` route on MPI
 ranks.  ``trajectory`` runs along the frames of a DEM trajectory.  The subpackages ``io``,

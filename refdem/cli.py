@@ -109,9 +109,12 @@ def _add_packing_options(parser: argparse.ArgumentParser) -> None:
                               "(--length-unit; refused if thicker than the smallest particle "
                               "radius) and conductivity factor [-]")
     physics.add_argument("--particle-law",
-                         choices=["hemisphere", "constriction", "fem", "multicontact"],
-                         help="particle law: Eq. 19 (1.08), 4 kappa a, the FEM table, or the "
-                              "multicontact model (refdem.multicontact)",
+                         choices=["hemisphere", "constriction", "fem", "multicontact",
+                                  "multicontact-exact"],
+                         help="particle law: Eq. 19 (1.08), 4 kappa a, the FEM table, the "
+                              "multicontact star network (refdem.multicontact), or the exact "
+                              "multicontact model (refdem.multicontact_exact; --solver auto, "
+                              "direct or cg; one axis)",
                          default="hemisphere")
     physics.add_argument("--axis", choices=sorted(_AXES), default="z")
     physics.add_argument("--voltage", type=_number, default=DEFAULT_VOLTAGE,

@@ -292,6 +292,10 @@ def series(*conductances: np.ndarray) -> np.ndarray:
     return 1.0 / resistance
 
 
+#: The name of the exact multicontact model (:mod:`refdem.multicontact_exact`) as a
+#: ``particle_law``: a model, not a per-branch law, solved by Scene.effective_conductivity.
+EXACT_LAW = "multicontact-exact"
+
 _LAWS: dict[str, ParticleLaw] = {"hemisphere": hemisphere, "constriction": constriction,
                                  "fem": fem_table}
 
@@ -311,6 +315,11 @@ def particle_law(law: str | ParticleLaw) -> ParticleLaw:
     """
     if callable(law):
         return law
+    if law == EXACT_LAW:
+        raise InputError("particle_law='multicontact-exact' is not a resistor network (every "
+                         "particle's body field is an unknown): only Scene.effective_conductivity "
+                         "and refdem.effective_conductivity solve it (one axis; not the tensor, "
+                         "the periodic cell, PETSc or an exported network)")
     if law == "multicontact":
         raise InputError("'multicontact' is not a per-particle law: its branches depend on each "
                          "particle's whole neck set; use Scene.network / effective_conductivity "
@@ -319,7 +328,8 @@ def particle_law(law: str | ParticleLaw) -> ParticleLaw:
         return _LAWS[law]
     except (KeyError, TypeError):
         raise InputError(
-            f"unknown particle law {law!r}; use one of {sorted(_LAWS)}, 'multicontact' or a callable"
+            f"unknown particle law {law!r}; use one of {sorted(_LAWS)}, 'multicontact', "
+            f"'{EXACT_LAW}' or a callable"
         ) from None
 
 

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from .conductance import GrainBoundary, ParticleLaw, check_conductivity
-from .errors import NonFiniteError
+from .conductance import EXACT_LAW, GrainBoundary, ParticleLaw, check_conductivity
+from .errors import InputError, NonFiniteError
 from .explicit import ExplicitOptions
 from .packing import Packing
 from .scene import Scene, prepare
@@ -488,7 +488,11 @@ def effective_conductivity(packing: Packing, *, conductivity: float,
         Target relative accuracy of kappa_eff for the iterative solvers [-].
     particle_law : str or callable
         Particle conductance law, default Eq. 19 ("hemisphere"); "multicontact"
-        for the model of :mod:`refdem.multicontact`.
+        for the star network of :mod:`refdem.multicontact`; "multicontact-exact"
+        for the exact multicontact model (:mod:`refdem.multicontact_exact`,
+        every particle's body field an unknown; ``solver`` "auto", "direct" or
+        "cg"; not with "petsc"), which returns an
+        :class:`refdem.multicontact_exact.ExactResult`.
     max_iterations : int, optional
         Budget of the CG solvers [-].
 
@@ -500,6 +504,10 @@ def effective_conductivity(packing: Packing, *, conductivity: float,
     """
     if isinstance(solver, str) and solver == "petsc":
         from . import distributed
+
+        if isinstance(particle_law, str) and particle_law == EXACT_LAW:
+            raise InputError(f"solver='petsc' does not solve particle_law={EXACT_LAW!r} (not a "
+                             "resistor network); use solver='cg' on one process")
 
         return distributed.effective_conductivity(
             packing, conductivity=conductivity, neck=neck, correction=correction,

@@ -151,6 +151,58 @@ class ExactResult(PorosityBounds):
 
     BOUND_LABEL = "kappa_eff (exact multicontact model)"
 
+    @property
+    def relative(self) -> float:
+        """kappa_eff / kappa [-]."""
+        return self.value / self.conductivity
+
+    def summary(self) -> dict:
+        """Return the scalar facts as a JSON-ready mapping (as :meth:`refdem.Effective.summary`)."""
+        facts = {"model": "multicontact-exact", "value": self.value, "relative": self.relative,
+                 "value_interior": self.value_interior,
+                 "interior_window": list(self.interior_window), "current": self.current,
+                 "voltage": self.voltage, "conductivity": self.conductivity,
+                 "body_stiffness": self.body_stiffness, "solver": self.solver,
+                 "iterations": self.iterations, "error_estimate": self.error_estimate,
+                 "unknowns": self.unknowns, "nonzeros": self.nonzeros, "check": dict(self.check),
+                 "seconds": self.seconds}
+        if self.scene is not None:
+            facts.update(axis=self.scene.axis, neck=self.scene.necks.rule,
+                         length=self.scene.length, area=self.scene.area,
+                         n_particles=self.scene.packing.n, n_contacts=len(self.scene.contacts),
+                         n_removed=int(self.scene.reduction.n_floating),
+                         n_pruned=int(self.scene.reduction.n_pruned))
+        facts["bounds"] = self.bounds
+        facts["warnings"] = list(self.warnings)
+        return facts
+
+    def __str__(self) -> str:
+        s = self.summary()
+        lines = [
+            f"effective conductivity  {s['value']:.6e} S/m  ({s['relative']:.4%} of bulk); "
+            f"interior estimator {s['value_interior']:.6e} S/m",
+            f"model                   exact multicontact (body stiffness beta "
+            f"{s['body_stiffness']:g}; refdem.multicontact_exact)",
+            f"current                 {s['current']:.6e} A at {s['voltage']:.6e} V",
+        ]
+        if "neck" in s:
+            lines += [f"particles, contacts     {s['n_particles']}, {s['n_contacts']}  "
+                      f"({s['n_removed']} floating, {s['n_pruned']} dead-end pruned; necks "
+                      f"{s['neck']}, axis {s['axis']})"]
+        estimate = "" if self.solver == "direct" else f", error estimate {s['error_estimate']:.1e}"
+        lines += [f"solver                  {s['solver']}: {s['unknowns']} unknowns, "
+                  f"{s['iterations']} iterations{estimate}",
+                  "check                   " + ", ".join(f"{k} {v:.1e}"
+                                                         for k, v in s["check"].items())]
+        b = s["bounds"]
+        if b["hashin_shtrikman_upper"] is not None:
+            lines.append(f"upper bounds            Hashin-Shtrikman {b['hashin_shtrikman_upper']:.4e} "
+                         f"S/m, bulk {b['bulk']:.4e} S/m (porosity {b['porosity']:.4f} "
+                         f"+- {b['porosity_error']:.4f}, union of the spheres)")
+        lines += [f"WARNING                 {line}" for line in s["warnings"]]
+        lines.append(f"time                    solve {s['seconds']:.3f} s")
+        return "\n".join(lines)
+
     def __repr__(self) -> str:
         return (f"ExactResult(value={self.value:.6g} S/m, value_interior="
                 f"{self.value_interior:.6g} S/m, beta={self.body_stiffness}, "
@@ -249,7 +301,8 @@ class _Forms:
 
 
 def _iterative(matrix: sp.bsr_matrix, rhs: np.ndarray, fixed: np.ndarray, centres: np.ndarray,
-               forms: _Forms, rtol: float, max_iterations: int | None):
+               forms: _Forms, rtol: float, max_iterations: int | None,
+               x0: np.ndarray | None = None):
     """CG preconditioned by :class:`refdem.affine_aggregation.AffineAggregationCycle`."""
     import types
 
@@ -260,13 +313,14 @@ def _iterative(matrix: sp.bsr_matrix, rhs: np.ndarray, fixed: np.ndarray, centre
     system = forms.system
     problem = types.SimpleNamespace(system=system, forms=forms, rtol=rtol)
     budget = max_iterations or max(200, rhs.size // 100)
-    return _pcg(problem, cycle, "affine-aggregation", budget, start, None)
+    return _pcg(problem, cycle, "affine-aggregation", budget, start, x0)
 
 
 def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
           grain_boundary: GrainBoundary | None = None,
           body_stiffness: float = BODY_STIFFNESS, solver: str = "auto",
-          rtol: float = 1e-8, max_iterations: int | None = None) -> ExactResult:
+          rtol: float = 1e-8, max_iterations: int | None = None,
+          x0: np.ndarray | None = None) -> ExactResult:
     """Solve the exact multicontact model on a prepared scene.
 
     Parameters
@@ -294,6 +348,10 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
         Target relative accuracy of the current for "cg" [-], in (0, 1).
     max_iterations : int, optional
         Iteration budget of "cg" [-].
+    x0 : (n,) ndarray, optional
+        Starting potentials of every particle for "cg", e.g. the
+        ``potentials`` of an earlier result (NaN entries count as 0; the
+        body fields start at 0) [V].
 
     Returns
     -------
@@ -360,8 +418,16 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
         system = types.SimpleNamespace(matrix=padded.tocsr(), rhs=rhs, voltage=float(voltage))
         forms = _Forms(full, prescribed, rhs, fixed, top_rows, bottom_rows, float(voltage),
                        system)
+        guess = None
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=float)
+            if x0.shape != (n,):
+                raise InputError(f"x0 must have shape ({n},), got {x0.shape}")
+            guess = np.zeros(4 * count)
+            guess[0::4] = np.nan_to_num(x0[particles], nan=0.0)
+            guess[fixed] = 0.0
         report = _iterative(padded, rhs, fixed, p.centers[particles], forms, float(rtol),
-                            max_iterations)
+                            max_iterations, guess)
         x = np.array(report.x)
         iterations, estimate = report.iterations, report.error_estimate
     state = x + prescribed

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import multicontact
-from .conductance import GrainBoundary, ParticleLaw, branch_conductances
+from .conductance import EXACT_LAW, GrainBoundary, ParticleLaw, branch_conductances
 from .contacts import Contacts, find_contacts
 from .electrodes import TOUCH_TOLERANCE, touching
 from .errors import DomainError, InputError, NoContactsError
@@ -35,6 +35,7 @@ from .reduction import Reduction, reduce_network
 from .solution import DEFAULT_VOLTAGE, solve
 
 if TYPE_CHECKING:
+    from . import multicontact_exact as multicontact_exact_module
     from .effective import Effective
 
 __all__ = ["Scene", "prepare", "outside_domain", "require_inside_domain", "check_layer",
@@ -150,15 +151,24 @@ class Scene:
                                voltage: float = DEFAULT_VOLTAGE,
                                solver: str | ExplicitOptions = "auto", rtol: float = 1e-10,
                                x0: np.ndarray | None = None,
-                               max_iterations: int | None = None) -> Effective:
+                               max_iterations: int | None = None
+                               ) -> Effective | multicontact_exact_module.ExactResult:
         """Solve the network for one set of conductivity parameters.
 
         Parameters are those of :func:`refdem.effective_conductivity`; ``x0``
         may be the ``potentials`` of an earlier result (warm start of the
-        iterative solvers; NaN entries are ignored).
+        iterative solvers; NaN entries are ignored).  With
+        ``particle_law="multicontact-exact"`` the exact multicontact model is
+        solved instead of a network (:func:`refdem.multicontact_exact.solve`;
+        ``solver`` one of "auto", "direct", "cg") and the result is an
+        :class:`refdem.multicontact_exact.ExactResult`.
         """
         from .effective import Effective
 
+        if isinstance(particle_law, str) and particle_law == EXACT_LAW:
+            return self._exact(conductivity=conductivity, grain_boundary=grain_boundary,
+                               voltage=voltage, solver=solver, rtol=rtol, x0=x0,
+                               max_iterations=max_iterations)
         start = time.perf_counter()
         network = self.network(conductivity=conductivity, particle_law=particle_law,
                                grain_boundary=grain_boundary)
@@ -171,6 +181,17 @@ class Scene:
                        total=sum(self.seconds.values()) + elapsed)
         return Effective.from_solution(solution, conductivity=conductivity, length=self.length,
                                        area=self.area, scene=self, seconds=seconds)
+
+    def _exact(self, *, conductivity, grain_boundary, voltage, solver, rtol, x0, max_iterations):
+        """``particle_law="multicontact-exact"``: :func:`refdem.multicontact_exact.solve`."""
+        from . import multicontact_exact
+
+        if not (isinstance(solver, str) and solver in multicontact_exact.SOLVERS):
+            raise InputError(f"solver {solver!r} does not solve particle_law={EXACT_LAW!r}; use "
+                             f"one of {', '.join(map(repr, multicontact_exact.SOLVERS))}")
+        return multicontact_exact.solve(self, conductivity=conductivity, voltage=voltage,
+                                        grain_boundary=grain_boundary, solver=solver, rtol=rtol,
+                                        max_iterations=max_iterations, x0=x0)
 
 
 def outside_domain(packing: Packing, *, tolerance: float = TOUCH_TOLERANCE) -> np.ndarray:

@@ -178,3 +178,65 @@ def test_a_loose_packing_below_the_bounds_has_no_warning():
     result = multicontact_exact.solve(scene, conductivity=2.0)
     assert result.value < _hashin_shtrikman(result) < result.conductivity
     assert result.warnings == ()
+
+
+def test_selectable_as_a_particle_law():
+    # particle_law="multicontact-exact" of Scene.effective_conductivity and
+    # refdem.effective_conductivity is multicontact_exact.solve, and warm starts.
+    packing = refdem.gallery.random_packing(2500, seed=3)
+    scene = refdem.prepare(packing)
+    direct = multicontact_exact.solve(scene, conductivity=2.0e6, solver="direct")
+    routed = scene.effective_conductivity(conductivity=2.0e6, particle_law="multicontact-exact",
+                                          solver="direct")
+    assert isinstance(routed, multicontact_exact.ExactResult)
+    assert routed.solver == "direct" and routed.voltage == refdem.DEFAULT_VOLTAGE
+    assert_allclose(routed.value, direct.value, rtol=1e-12)  # another voltage: round-off only
+    top = refdem.effective_conductivity(packing, conductivity=2.0e6,
+                                        particle_law="multicontact-exact", rtol=1e-9)
+    assert top.solver == "cg" and abs(top.value / direct.value - 1) <= 1e-9
+    cold = scene.effective_conductivity(conductivity=2.1e6, particle_law="multicontact-exact",
+                                        solver="cg", rtol=1e-9)
+    warm = scene.effective_conductivity(conductivity=2.1e6, particle_law="multicontact-exact",
+                                        solver="cg", rtol=1e-9, x0=top.potentials)
+    assert warm.iterations < cold.iterations
+    assert abs(warm.value / cold.value - 1) <= 2e-9
+    # kappa scales with the bulk conductivity (no grain boundary): an independent identity.
+    assert_allclose(cold.value / top.value, 2.1 / 2.0, rtol=3e-9)
+    summary = routed.summary()
+    assert summary["model"] == "multicontact-exact" and summary["value"] == routed.value
+    assert "exact multicontact" in str(routed)
+
+
+def test_exact_law_refused_where_no_network_solve_exists():
+    packing = refdem.gallery.random_packing(300, seed=3)
+    scene = refdem.prepare(packing)
+    with pytest.raises(InputError, match="not a resistor network"):
+        scene.network(conductivity=1.0, particle_law="multicontact-exact")
+    with pytest.raises(InputError, match="does not solve"):
+        scene.effective_conductivity(conductivity=1.0, particle_law="multicontact-exact",
+                                     solver="amg")
+    with pytest.raises(InputError, match="petsc"):
+        refdem.effective_conductivity(packing, conductivity=1.0,
+                                      particle_law="multicontact-exact", solver="petsc")
+    with pytest.raises(InputError, match="not a resistor network"):
+        refdem.conductivity_tensor(packing, conductivity=1.0, particle_law="multicontact-exact")
+    with pytest.raises(InputError, match="x0 must have shape"):
+        scene.effective_conductivity(conductivity=1.0, particle_law="multicontact-exact",
+                                     solver="cg", x0=np.zeros(3))
+
+
+def test_cli_runs_the_exact_model(capsys, tmp_path):
+    from refdem.cli import main
+
+    packing = refdem.gallery.random_packing(600, seed=2)
+    path = tmp_path / "p.npz"
+    refdem.io.write_npz(path, packing)
+    assert main(["conductivity", str(path), "--particle-law", "multicontact-exact", "--json",
+                 "--solver", "direct"]) == 0
+    facts = json.loads(capsys.readouterr().out)
+    api = multicontact_exact.effective_conductivity(packing, conductivity=9.8e5, solver="direct")
+    assert facts["model"] == "multicontact-exact"
+    assert_allclose(facts["value"], api.value, rtol=1e-12)
+    assert main(["conductivity", str(path), "--particle-law", "multicontact-exact", "--solver",
+                 "amg"]) == 2
+    assert "does not solve" in capsys.readouterr().err
