@@ -27,7 +27,7 @@ import numpy as np
 
 from . import __version__, tensor, trajectory
 from . import io as refdem_io
-from .conductance import GrainBoundary
+from .conductance import EXACT_LAW, GrainBoundary
 from .effective import Effective
 from .electrodes import layers
 from .errors import DomainError, InputError, RefdemError
@@ -259,6 +259,9 @@ def _export(args: argparse.Namespace) -> int:
     if args.vtu is None and args.spice is None:
         raise InputError("nothing to export: give --vtu FILE and/or --spice FILE")
     inputs = [args.file] if args.file is not None else []
+    if args.particle_law == EXACT_LAW:
+        raise InputError(f"export writes a resistor network; --particle-law {EXACT_LAW} is not "
+                         "one (its body fields are unknowns besides the potentials)")
     targets = [path for path in (args.vtu, args.spice) if path is not None]
     # Refused targets cost nothing: checked before the packing is read.
     refdem_io.check_output_targets(targets, overwrite=args.overwrite, inputs=inputs)

@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from .conductance import GrainBoundary, ParticleLaw
+from .conductance import EXACT_LAW, GrainBoundary, ParticleLaw
 from .errors import InputError, NoPathError, RefdemError
 from .packing import Box, Cylinder, Packing
 from .solution import DEFAULT_VOLTAGE
@@ -268,6 +268,10 @@ def conductivity_trajectory(frames: Iterable[Packing], *, conductivity: float,
 
     if total is None and hasattr(frames, "__len__"):
         total = len(frames)  # type: ignore[arg-type]
+    if isinstance(particle_law, str) and particle_law == EXACT_LAW:
+        raise InputError(f"particle_law={EXACT_LAW!r} is not solved along a trajectory (its "
+                         "result is not a network's: no warm start, no tensor); use "
+                         "refdem.multicontact_exact.effective_conductivity per frame")
     started = time.perf_counter()
     previous: Packing | None = None
     potentials: np.ndarray | None = None
@@ -585,6 +589,9 @@ def run_cli(args: Any) -> int:
     from .cli import grain_boundary_option
 
     layer, _ = grain_boundary_option(args, None, unit)  # THICKNESS in the file's unit
+    if args.particle_law == EXACT_LAW:  # before any output directory is made
+        raise InputError(f"--particle-law {EXACT_LAW} is not solved along a trajectory; use "
+                         "refdem conductivity per frame")
     model = {"conductivity": args.conductivity, "neck": args.neck,
              "correction": not args.no_correction, "grain_boundary": layer,
              "particle_law": args.particle_law, "axis": "xyz".index(args.axis),

@@ -240,3 +240,14 @@ def test_cli_runs_the_exact_model(capsys, tmp_path):
     assert main(["conductivity", str(path), "--particle-law", "multicontact-exact", "--solver",
                  "amg"]) == 2
     assert "does not solve" in capsys.readouterr().err
+    netlist = tmp_path / "p.cir"
+    assert main(["export", str(path), "--spice", str(netlist), "--particle-law",
+                 "multicontact-exact"]) == 2
+    assert "not one" in capsys.readouterr().err and not netlist.exists()
+    out = tmp_path / "frames"
+    assert main(["trajectory", str(path), "--out", str(out), "--particle-law",
+                 "multicontact-exact"]) == 2
+    assert "trajectory" in capsys.readouterr().err and not out.exists()
+    with pytest.raises(InputError, match="trajectory"):
+        list(refdem.trajectory.conductivity_trajectory([packing], conductivity=1.0,
+                                                       particle_law="multicontact-exact"))
