@@ -152,6 +152,21 @@ class ExactResult(PorosityBounds):
     BOUND_LABEL = "kappa_eff (exact multicontact model)"
 
     @property
+    def n_removed(self) -> int:
+        """Particles removed because they float (not joined to both electrodes) [-]."""
+        return 0 if self.scene is None else int(self.scene.reduction.n_floating)
+
+    @property
+    def n_pruned(self) -> int:
+        """Dead-end particles removed before the solve [-]."""
+        return 0 if self.scene is None else int(self.scene.reduction.n_pruned)
+
+    @property
+    def conservation(self) -> float:
+        """|I_top + I_bottom| / I [-] (``check["currents"]``)."""
+        return float(self.check["currents"])
+
+    @property
     def relative(self) -> float:
         """kappa_eff / kappa [-]."""
         return self.value / self.conductivity
@@ -170,8 +185,7 @@ class ExactResult(PorosityBounds):
             facts.update(axis=self.scene.axis, neck=self.scene.necks.rule,
                          length=self.scene.length, area=self.scene.area,
                          n_particles=self.scene.packing.n, n_contacts=len(self.scene.contacts),
-                         n_removed=int(self.scene.reduction.n_floating),
-                         n_pruned=int(self.scene.reduction.n_pruned))
+                         n_removed=self.n_removed, n_pruned=self.n_pruned)
         facts["bounds"] = self.bounds
         facts["warnings"] = list(self.warnings)
         return facts

@@ -87,7 +87,8 @@ __all__ = [
 CALIBRATION_SAMPLE = 2
 #: The network models of the study, (name, particle law): the paper's first.
 MODELS = (("paper (1.08 half-particle per contact)", "hemisphere"),
-          ("multicontact (refdem.multicontact)", "multicontact"))
+          ("multicontact (refdem.multicontact)", "multicontact"),
+          ("exact multicontact (refdem.multicontact_exact)", "multicontact-exact"))
 #: Histogram edges of a / r_min for the study's neck statistics (Fig. 6) [-].
 NECK_BINS = np.linspace(0.0, 1.0, 41)
 

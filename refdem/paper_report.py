@@ -292,15 +292,18 @@ def _why(study: Study) -> list[str]:
 
 
 def _models_section(data: dict[str, Any]) -> list[str]:
-    """The paper's model and the multicontact model side by side, and the continuum boxes."""
+    """The paper's model and the multicontact models side by side, and the continuum boxes."""
     models = [m for m in data.get("models") or [] if m.get("calibration")]
     if len(models) < 2:
         return []
-    out = ["## The paper's model and the multicontact model", "",
+    out = ["## The paper's model and the multicontact models", "",
            "Each model calibrated on sample 2 on its own (eps / delta_gb), then validated on "
            "1, 3 and 4; kappa in S/m. The multicontact model (refdem.multicontact, "
            "docs/continuum.md) gives each particle a body shared by all its necks instead of "
-           "one half-particle per neck.", ""]
+           "one half-particle per neck, eliminated by its mean-field response (a star "
+           "network); the exact multicontact model (refdem.multicontact_exact, "
+           "particle_law='multicontact-exact') solves the same bodies with every body's field "
+           "an unknown (one constant, the body stiffness 1.3, fitted on lattice cells).", ""]
     header = ["sample", "experiment"]
     for m in models:
         header += [f"{m['particle_law']}: no gb", f"{m['particle_law']}: with gb",
@@ -322,10 +325,11 @@ def _models_section(data: dict[str, Any]) -> list[str]:
         for s, row in zip(m["samples"], data["samples"], strict=True)) for m in models)
     out += ["", "What the grain-boundary layer has to explain, kappa without gb over the "
             f"measured kappa (samples 1-4): {ratios}. With the paper's model the layer also "
-            "absorbs the network's over-count of the solid's conduction; with the multicontact "
-            "model, which follows the continuum of the same solid (docs/continuum.md), what "
-            "is left is the layer itself (and whatever else separates the samples from the "
-            "real ones).", ""]
+            "absorbs the network's over-count of the solid's conduction; the multicontact "
+            "models follow the continuum of the same solid far more closely (docs/continuum.md; "
+            "section \"Plausibility\" gives how closely on each solid), so with them what "
+            "is left is mostly the layer itself (and whatever else separates the samples from "
+            "the real ones).", ""]
     boxes = data.get("continuum_boxes") or []
     if boxes:
         names = list(boxes[0]["fill_networks"]) if "fill_networks" in boxes[0] else []
@@ -377,9 +381,11 @@ def _continuum_ranges(law: str) -> str:
     rows = [r for r in json.loads(CONTINUUM_COMPARISON.read_text())
             if r["family"] in ("snapshot box", "held-out nial", "held-out narrow")]
 
+    label = law.replace("-", " ")  # the comparison's column names: "multicontact exact"
+
     def span(selected: list[dict[str, Any]], solid: str, networks: str, neck: str) -> str:
-        ratios = [100 * (r[networks][f"{law}, {neck} neck"] / r[solid] - 1) for r in selected
-                  if r.get(solid) is not None and f"{law}, {neck} neck" in r.get(networks, {})]
+        ratios = [100 * (r[networks][f"{label}, {neck} neck"] / r[solid] - 1) for r in selected
+                  if r.get(solid) is not None and f"{label}, {neck} neck" in r.get(networks, {})]
         return f"{min(ratios):+.0f} to {max(ratios):+.0f} %" if ratios else "not compared"
 
     narrow = [r for r in rows if r["family"] == "held-out narrow"]

@@ -48,18 +48,22 @@ How to read it:
   The paper does not publish the measurement scatter, so the calibration's
   uncertainty is given as a sensitivity: how far the ratio moves per 1 % of
   error in the measured kappa.
-- **Two network models.** The paper's model (one 1.08 half-particle per
-  neck, Eq. 19) and refdem's multicontact model (refdem.multicontact: each
-  particle's necks share one body), each calibrated on sample 2 on its own.
-  docs/continuum.md compares both with the continuum of the same solid: the
+- **Three models.** The paper's model (one 1.08 half-particle per
+  neck, Eq. 19) and refdem's two multicontact models (each particle's necks
+  share one body: refdem.multicontact eliminates the body by its mean-field
+  response, a star network; refdem.multicontact_exact keeps every body's
+  field as an unknown), each calibrated on sample 2 on its own.
+  docs/continuum.md compares them with the continuum of the same solid: the
   paper's network over-counts the solid's conduction by 15-60 % on these
   packings, so its calibrated grain boundary absorbs that excess as well;
-  the multicontact model is within -1 to +8 % of the continuum on the union
-  of the spheres (+5 to +13 % with the constant-volume fills), and on the
-  study's constant-volume necks it exceeds the Hashin-Shtrikman bound of all
-  four samples (section "Plausibility"): it is not a fix for those necks.  The section
-  "The paper's model and the multicontact model" says what the grain
-  boundary still has to explain once the network is closer to the solid.
+  the multicontact models are within a few per cent of the continuum on the
+  union of the spheres (the exact one within 3 % on every random packing)
+  but over it on the constant-volume fills, and on the study's
+  constant-volume necks both exceed the Hashin-Shtrikman bound of some
+  samples (section "Plausibility", which gives the ranges): they are not a
+  fix for those necks.  The section "The paper's model and the multicontact
+  models" says what the grain boundary still has to explain once the
+  network is closer to the solid.
 - **Samples.** The paper's samples come from a thermo-mechanical sintering
   DEM that is not published in reproducible form; refdem's come from its
   own generator (docs/samples.md), so their necks differ from the paper's.

@@ -257,4 +257,9 @@ def test_study_runs_every_model_and_records_them(small_study):
     assert_allclose(multicontact.samples[0].kappa_no_gb, direct.value, rtol=1e-9)
     assert_allclose(multicontact.kappa_interior[0], direct.value_interior, rtol=1e-6)
     data = paper_report.summary(small_study)
-    assert [m["particle_law"] for m in data["models"]] == ["hemisphere", "multicontact"]
+    assert [m["particle_law"] for m in data["models"]] == ["hemisphere", "multicontact",
+                                                           "multicontact-exact"]
+    exact = small_study.models[2]
+    direct = refdem.multicontact_exact.solve(scene, conductivity=KAPPA, solver="direct")
+    assert_allclose(exact.samples[0].kappa_no_gb, direct.value, rtol=1e-9)
+    assert_allclose(exact.kappa_interior[0], direct.value_interior, rtol=1e-6)
