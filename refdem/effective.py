@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import types
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -74,6 +74,17 @@ class PorosityBounds:
     def warnings(self) -> tuple[str, ...]:
         """One line per bound the value exceeds (empty if none): physically impossible results."""
         return tuple(bound_warnings(self.value, self.bounds, what=self.BOUND_LABEL))
+
+    @staticmethod
+    def bound_lines(bounds: Mapping[str, float | None], warnings: Sequence[str]) -> list[str]:
+        """The printed lines of the bounds and warnings (``__str__`` of the results)."""
+        lines = []
+        if bounds["hashin_shtrikman_upper"] is not None:
+            lines.append(f"upper bounds            Hashin-Shtrikman "
+                         f"{bounds['hashin_shtrikman_upper']:.4e} S/m, bulk {bounds['bulk']:.4e} "
+                         f"S/m (porosity {bounds['porosity']:.4f} +- "
+                         f"{bounds['porosity_error']:.4f}, union of the spheres)")
+        return lines + [f"WARNING                 {line}" for line in warnings]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -357,12 +368,7 @@ class Effective(PorosityBounds):
             lines.append(f"contraction             {c['merged_sets']} node sets merged "
                          f"({c['merged_branches']} branches far stronger than their "
                          f"surroundings), {c['steps']} two-level steps")
-        b = s["bounds"]
-        if b["hashin_shtrikman_upper"] is not None:
-            lines.append(f"upper bounds            Hashin-Shtrikman {b['hashin_shtrikman_upper']:.4e} "
-                         f"S/m, bulk {b['bulk']:.4e} S/m (porosity {b['porosity']:.4f} "
-                         f"+- {b['porosity_error']:.4f}, union of the spheres)")
-        lines += [f"WARNING                 {line}" for line in s["warnings"]]
+        lines += self.bound_lines(s["bounds"], s["warnings"])
         lines += [
             "time                    " + ", ".join(
                 f"{key} {value:.3f} s" for key, value in s["seconds"].items()),

@@ -208,12 +208,7 @@ class ExactResult(PorosityBounds):
                   f"{s['iterations']} iterations{estimate}",
                   "check                   " + ", ".join(f"{k} {v:.1e}"
                                                          for k, v in s["check"].items())]
-        b = s["bounds"]
-        if b["hashin_shtrikman_upper"] is not None:
-            lines.append(f"upper bounds            Hashin-Shtrikman {b['hashin_shtrikman_upper']:.4e} "
-                         f"S/m, bulk {b['bulk']:.4e} S/m (porosity {b['porosity']:.4f} "
-                         f"+- {b['porosity_error']:.4f}, union of the spheres)")
-        lines += [f"WARNING                 {line}" for line in s["warnings"]]
+        lines += self.bound_lines(s["bounds"], s["warnings"])
         lines.append(f"time                    solve {s['seconds']:.3f} s")
         return "\n".join(lines)
 
