@@ -45,7 +45,8 @@ from refdem.solvers import SOLVERS, Problem, has_cholmod  # noqa: E402
 #: A returned current counts as right within this relative error of the reference; the
 #: iterative solvers run at rtol 1e-10, the direct ones claim round-off.
 RIGHT_RTOL = 1e-8
-SOLVER_NAMES = ("auto", "direct-cholmod", "direct-superlu", "cg", "amg", "explicit")
+SOLVER_NAMES = ("auto", "direct-cholmod", "direct-superlu", "cg", "amg", "aggregation",
+                "explicit")
 LATTICE_CONTRASTS = (1e0, 1e2, 1e4, 1e6, 1e8, 1e10, 1e12, 1e16, 1e20, 1e24)
 RANDOM_DECADES = (0, 8, 16, 24, 32)
 MODES = ("refdem.solve", "contraction=False", "raw")
