@@ -1,6 +1,6 @@
 """Measure up to which conductance contrast each solver is right, with and without contraction.
 
-    python scripts/contrast_limits.py          # ~20 min on 2 busy cores; writes
+    python scripts/contrast_limits.py          # ~50 min on this machine; writes
                                                # docs/contrast_limits.json and the table
                                                # in docs/solvers.md
     python scripts/contrast_limits.py --table-only   # the table from the stored JSON
