@@ -39,6 +39,12 @@ SECTIONS = (
      "pipeline with `solver=\"auto\"` running aggregation-CG from 50,000 unknowns on "
      "against main just before it was merged (Jacobi-CG there), alternating fresh "
      "processes."),
+    ("bench_prune_baseline", "The faster dead-end pruning against the landed code, "
+     "in the same run",
+     "`bench/bench_baseline.py --base 6b75072 --name bench_prune_baseline`: the pipeline "
+     "with `refdem.reduction`'s pruning by boolean gathers (0.24 against 0.73 s for "
+     "`reduce_network` at 10^6, same result) against the landed code of 2026-12-23, "
+     "alternating fresh processes."),
     ("bench_check_cost", "What checking every solution costs (issue 10), in the same run",
      "`bench/bench_baseline.py --base e23990e --name bench_check_cost`: the pipeline with "
      "issue 10's solution check and contraction (`refdem.check`, `refdem.contraction`; "
@@ -76,6 +82,12 @@ SECTIONS = (
      "`bench/bench_paper.py`: the 21 x 21 calibration map on sample 2 from the "
      "Chebyshev curve of kappa(eps / delta_gb), against one solve per point in the same "
      "run (target <= 2 s), and the whole study."),
+    ("bench_exact", "The exact multicontact model: direct against affine-aggregation CG",
+     "`bench/bench_exact.py`: `refdem.multicontact_exact.solve` with its sparse Cholesky "
+     "and with CG preconditioned by the affine-aggregation V-cycle "
+     "(`refdem.affine_aggregation`), against the paper's network and the multicontact "
+     "star network on the same prepared scenes, alternating in one fresh process per "
+     "case (issue 9: the new model at <= 2x the paper model's cost per solve)."),
     ("bench_samples", "Sample generation",
      "`bench/bench_samples.py`: the 17k-particle paper sample and its four hot-pressed "
      "snapshots (target <= 10 minutes)."),
@@ -116,6 +128,16 @@ the code before the faster `reduction.components`, `bench_pipeline`,
 calibration mat-vec itself slowed from 0.6-0.7 ms to 0.9-1.1 ms (the host,
 not refdem: the same-run ratios are the numbers to compare); the other
 tables are from the runs above.
+
+The runs of 2026-12-23 23:17-23:36 UTC (one benchmark at a time on the idle
+machine, load averages 0.3-2.1; the calibration mat-vec 0.76-1.23 ms, slower
+again than in the runs before) are `bench_pipeline`,
+`bench_baseline --base 6b75072 --name bench_prune_baseline` (the faster
+dead-end pruning of `refdem.reduction` against the landed code),
+`bench_peer`, `bench_exact` and `bench_paper`: every absolute time in them
+is ~1.2-1.5x that of the runs at 20:11-20:30 for the same code paths (17k
+end to end 0.156 s here against 0.110 s then; 0.140 s against 0.136 s for
+6b75072 in the same run), so compare the same-run ratios.
 """
 
 
@@ -202,7 +224,7 @@ def targets() -> list[str]:
             if n == "1000000":
                 note = _rss(record.get("peak_rss_mb"), 1.5) + "; " + note
             rows.append(_row(label, value, limit, note))
-    for stem in ("bench_baseline", "bench_aggregation_baseline"):
+    for stem in ("bench_baseline", "bench_aggregation_baseline", "bench_prune_baseline"):
         baseline = RESULTS / f"{stem}.json"
         if not baseline.is_file():
             continue
@@ -254,6 +276,16 @@ def targets() -> list[str]:
         value = _median(data["study"]["times"])
         rows.append(["`refdem paper` study (no figures)", f"{value:.3g} s", "about a minute",
                      "met" if value <= 75 else "missed", ""])
+    exact = RESULTS / "bench_exact.json"
+    if exact.is_file():
+        for out in json.loads(exact.read_text())["outs"]:
+            if out["case"] != "snapshot2":
+                continue
+            ratio = _median(out["runs"]["exact-cg"]) / _median(out["runs"]["paper"])
+            rows.append(_row("exact multicontact model / paper network per solve, sample 2",
+                             ratio, 2.0, f"exact CG {_median(out['runs']['exact-cg']):.3g} s, "
+                             f"paper network {_median(out['runs']['paper']):.3g} s (issue 9)",
+                             unit="x"))
     if not rows:
         return []
     out = ["## Against the targets", "", "| what | measured (median) | target | | note |",

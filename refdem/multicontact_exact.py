@@ -70,7 +70,7 @@ BODY_STIFFNESS = 1.3
 SOLVERS = ("auto", "direct", "cg")
 #: ``solver="auto"`` factorises up to this many unknowns and runs "cg" above [-]
 #: (docs/continuum.md, "The exact multicontact model": the cross-over measured).
-AUTO_DIRECT_LIMIT = 2_000
+AUTO_DIRECT_LIMIT = 10_000
 
 #: Largest relative imbalance the solution check accepts (Kirchhoff, I_top + I_bottom,
 #: power against I dV) for a direct solve [-].
@@ -150,6 +150,11 @@ class ExactResult(PorosityBounds):
     error_estimate: float = float("nan")
 
     BOUND_LABEL = "kappa_eff (exact multicontact model)"
+
+    @property
+    def states(self) -> np.ndarray:
+        """``(V_i, E_i)`` of every particle, shape (n, 4) (nan where removed): a warm start [V, V/m]."""
+        return np.column_stack([self.potentials, self.fields])
 
     @property
     def n_removed(self) -> int:
@@ -357,10 +362,11 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
         Target relative accuracy of the current for "cg" [-], in (0, 1).
     max_iterations : int, optional
         Iteration budget of "cg" [-].
-    x0 : (n,) ndarray, optional
-        Starting potentials of every particle for "cg", e.g. the
-        ``potentials`` of an earlier result (NaN entries count as 0; the
-        body fields start at 0) [V].
+    x0 : (n,) or (n, 4) ndarray, optional
+        Start of "cg": the potentials of every particle (the body fields start
+        at 0) or their states ``(V_i, E_i)`` (:attr:`ExactResult.states` of an
+        earlier result, which starts the fields too and saves more
+        iterations); NaN entries count as 0 [V, V/m].
 
     Returns
     -------
@@ -430,10 +436,14 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
         guess = None
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float)
-            if x0.shape != (n,):
-                raise InputError(f"x0 must have shape ({n},), got {x0.shape}")
-            guess = np.zeros(4 * count)
-            guess[0::4] = np.nan_to_num(x0[particles], nan=0.0)
+            if x0.shape not in ((n,), (n, 4)):
+                raise InputError(f"x0 must have shape ({n},) or ({n}, 4), got {x0.shape}")
+            start_state = np.zeros((n, 4))
+            if x0.ndim == 1:
+                start_state[:, 0] = x0
+            else:
+                start_state[:] = x0
+            guess = np.nan_to_num(start_state[particles], nan=0.0).ravel()
             guess[fixed] = 0.0
         report = _iterative(padded, rhs, fixed, p.centers[particles], forms, float(rtol),
                             max_iterations, guess)

@@ -183,7 +183,7 @@ def test_a_loose_packing_below_the_bounds_has_no_warning():
 def test_selectable_as_a_particle_law():
     # particle_law="multicontact-exact" of Scene.effective_conductivity and
     # refdem.effective_conductivity is multicontact_exact.solve, and warm starts.
-    packing = refdem.gallery.random_packing(2500, seed=3)
+    packing = refdem.gallery.random_packing(4000, seed=3)  # above AUTO_DIRECT_LIMIT unknowns
     scene = refdem.prepare(packing)
     direct = multicontact_exact.solve(scene, conductivity=2.0e6, solver="direct")
     routed = scene.effective_conductivity(conductivity=2.0e6, particle_law="multicontact-exact",
@@ -196,10 +196,11 @@ def test_selectable_as_a_particle_law():
     assert top.solver == "cg" and abs(top.value / direct.value - 1) <= 1e-9
     cold = scene.effective_conductivity(conductivity=2.1e6, particle_law="multicontact-exact",
                                         solver="cg", rtol=1e-9)
-    warm = scene.effective_conductivity(conductivity=2.1e6, particle_law="multicontact-exact",
-                                        solver="cg", rtol=1e-9, x0=top.potentials)
-    assert warm.iterations < cold.iterations
-    assert abs(warm.value / cold.value - 1) <= 2e-9
+    for start in (top.potentials, top.states):  # V alone, or V and the body fields
+        warm = scene.effective_conductivity(conductivity=2.1e6, particle_law="multicontact-exact",
+                                            solver="cg", rtol=1e-9, x0=start)
+        assert warm.iterations < cold.iterations
+        assert abs(warm.value / cold.value - 1) <= 2e-9
     # kappa scales with the bulk conductivity (no grain boundary): an independent identity.
     assert_allclose(cold.value / top.value, 2.1 / 2.0, rtol=3e-9)
     summary = routed.summary()
@@ -220,9 +221,10 @@ def test_exact_law_refused_where_no_network_solve_exists():
                                       particle_law="multicontact-exact", solver="petsc")
     with pytest.raises(InputError, match="not a resistor network"):
         refdem.conductivity_tensor(packing, conductivity=1.0, particle_law="multicontact-exact")
-    with pytest.raises(InputError, match="x0 must have shape"):
-        scene.effective_conductivity(conductivity=1.0, particle_law="multicontact-exact",
-                                     solver="cg", x0=np.zeros(3))
+    for bad in (np.zeros(3), np.zeros((packing.n, 3))):
+        with pytest.raises(InputError, match="x0 must have shape"):
+            scene.effective_conductivity(conductivity=1.0, particle_law="multicontact-exact",
+                                         solver="cg", x0=bad)
 
 
 def test_cli_runs_the_exact_model(capsys, tmp_path):
