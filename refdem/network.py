@@ -178,6 +178,30 @@ def __getattr__(name: str):
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
+class BoundaryBranches:
+    """The branches of a condensed system that touch an electrode node (what the currents need).
+
+    Attributes
+    ----------
+    free_end, fixed_end : int ndarray
+        Branches with one free and one prescribed end: the unknown's index and
+        the prescribed node [-].
+    conductances : ndarray
+        Their conductances [S].
+    fixed_pairs : (k, 2) int ndarray
+        Active branches with both ends prescribed [-].
+    fixed_conductances : (k,) ndarray
+        Their conductances [S].
+    """
+
+    free_end: np.ndarray
+    fixed_end: np.ndarray
+    conductances: np.ndarray
+    fixed_pairs: np.ndarray
+    fixed_conductances: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
 class LinearSystem:
     r"""The network with its prescribed potentials eliminated, Eqs. 7-9.
 
@@ -197,6 +221,10 @@ class LinearSystem:
         Nodes kept (free or prescribed); branches touching other nodes were dropped [-].
     voltage : float
         Potential difference between the electrodes [V].
+    boundary : BoundaryBranches or None
+        The branches touching an electrode, as :func:`condense` found them
+        (:class:`refdem.solvers.CurrentForms` reads them instead of searching
+        the branch list again); None for a system built otherwise.
     """
 
     matrix: sp.csr_matrix
@@ -205,6 +233,7 @@ class LinearSystem:
     prescribed: np.ndarray
     active: np.ndarray
     voltage: float
+    boundary: BoundaryBranches | None = dataclasses.field(default=None, repr=False)
 
     def __repr__(self) -> str:
         return (f"LinearSystem({self.rhs.size} unknowns, {self.matrix.nnz} nonzeros, "
@@ -325,5 +354,9 @@ def condense(network: Network, top: np.ndarray, bottom: np.ndarray, *, voltage: 
     k_mixed = np.concatenate([conductances[mixed_i], conductances[mixed_j]])
     rhs = np.bincount(free_end, weights=k_mixed * potentials[fixed_end], minlength=nu)
     prescribed = np.where(active, potentials, np.nan)
+    both_fixed = (fi < 0) & (fj < 0)
+    boundary = BoundaryBranches(free_end, fixed_end, k_mixed, pairs[both_fixed],
+                                conductances[both_fixed])
     return LinearSystem(matrix=matrix, rhs=rhs, free=free, prescribed=prescribed,
-                        active=np.array(active, dtype=bool), voltage=float(voltage))
+                        active=np.array(active, dtype=bool), voltage=float(voltage),
+                        boundary=boundary)

@@ -255,9 +255,12 @@ def solve(network: Network, top: np.ndarray, bottom: np.ndarray, *,
         x0 = np.asarray(x0, dtype=float)
         if x0.shape != (network.n,):
             raise InputError(f"x0 must have shape ({network.n},), got {x0.shape}")
-    carrying = network.subnetwork(reduction.branches)
-    merging = (contract(carrying, top, bottom, radii=radii)
-               if contraction and contraction_needed(carrying.conductances, rtol) else None)
+    # The current-carrying network is built only where the contraction runs.
+    carrying = None
+    merging = None
+    if contraction and contraction_needed(network.conductances[reduction.branches], rtol):
+        carrying = network.subnetwork(reduction.branches)
+        merging = contract(carrying, top, bottom, radii=radii)
     if merging is None:
         report, system, problem = _run(network, top, bottom, reduction, voltage, method, options,
                                        rtol, x0, max_iterations, radii)

@@ -35,7 +35,7 @@ import scipy.sparse.linalg as spla
 from threadpoolctl import threadpool_limits
 
 from .errors import ConvergenceError, InputError, SingularSystemError
-from .network import LinearSystem, Network
+from .network import BoundaryBranches, LinearSystem, Network
 from .parallel import row_block_matvec
 
 __all__ = ["SolverReport", "Problem", "CurrentForms", "SOLVERS", "AUTO_DIRECT_LIMIT",
@@ -120,6 +120,24 @@ class SolverReport:
                 f"{self.seconds:.3f} s)")
 
 
+def _boundary(network: Network, system: LinearSystem) -> BoundaryBranches:
+    """The electrode-touching branches of ``system`` searched in ``network`` (what condense keeps)."""
+    pairs, conductances = network.pairs, network.conductances
+    keep = system.active[pairs[:, 0]] & system.active[pairs[:, 1]]
+    pairs, conductances = pairs[keep], conductances[keep]
+    number = np.full(network.n, -1, dtype=np.int64)
+    number[system.free] = np.arange(system.free.size)
+    i, j = pairs[:, 0], pairs[:, 1]
+    fi, fj = number[i], number[j]
+    mixed_i = (fi >= 0) & (fj < 0)
+    mixed_j = (fj >= 0) & (fi < 0)
+    both_fixed = (fi < 0) & (fj < 0)
+    return BoundaryBranches(np.concatenate([fi[mixed_i], fj[mixed_j]]),
+                            np.concatenate([j[mixed_i], i[mixed_j]]),
+                            np.concatenate([conductances[mixed_i], conductances[mixed_j]]),
+                            pairs[both_fixed], conductances[both_fixed])
+
+
 class CurrentForms:
     r"""Electrode currents and dissipated power of an iterate, as forms in the unknowns.
 
@@ -140,21 +158,12 @@ class CurrentForms:
 
     def __init__(self, network: Network, system: LinearSystem, top: np.ndarray) -> None:
         n = network.n
-        pairs, conductances = network.pairs, network.conductances
-        keep = system.active[pairs[:, 0]] & system.active[pairs[:, 1]]
-        pairs, conductances = pairs[keep], conductances[keep]
         potentials = system.prescribed
-        number = np.full(n, -1, dtype=np.int64)
-        number[system.free] = np.arange(system.free.size)
-        i, j = pairs[:, 0], pairs[:, 1]
-        fi, fj = number[i], number[j]
         # Branches with one free and one prescribed end feed the electrode
         # currents linearly; branches with two prescribed ends add constants.
-        mixed_i = (fi >= 0) & (fj < 0)
-        mixed_j = (fj >= 0) & (fi < 0)
-        free_end = np.concatenate([fi[mixed_i], fj[mixed_j]])
-        fixed_end = np.concatenate([j[mixed_i], i[mixed_j]])
-        k_mixed = np.concatenate([conductances[mixed_i], conductances[mixed_j]])
+        boundary = system.boundary if system.boundary is not None else _boundary(network, system)
+        free_end, fixed_end = boundary.free_end, boundary.fixed_end
+        k_mixed = boundary.conductances
         v_fixed = potentials[fixed_end]
         top_mask = np.zeros(n, dtype=bool)
         top_mask[top] = True
@@ -170,10 +179,10 @@ class CurrentForms:
             setattr(self, f"{side}_weights", weights[unknowns])
         top_constant = float(np.sum(k_mixed[on_top] * v_fixed[on_top]))
         bottom_constant = float(np.sum(k_mixed[~on_top] * v_fixed[~on_top]))
-        both_fixed = (fi < 0) & (fj < 0)
-        drop = potentials[i[both_fixed]] - potentials[j[both_fixed]]
-        k_fixed = conductances[both_fixed]
-        i_top_direct = np.where(top_mask[i[both_fixed]], k_fixed * drop, -k_fixed * drop)
+        fixed_i, fixed_j = boundary.fixed_pairs[:, 0], boundary.fixed_pairs[:, 1]
+        drop = potentials[fixed_i] - potentials[fixed_j]
+        k_fixed = boundary.fixed_conductances
+        i_top_direct = np.where(top_mask[fixed_i], k_fixed * drop, -k_fixed * drop)
         self.top_constant = top_constant + float(np.sum(i_top_direct[drop != 0]))
         self.bottom_constant = bottom_constant - float(np.sum(i_top_direct[drop != 0]))
         self.power_offset = float(np.sum(k_mixed * v_fixed**2) + np.sum(k_fixed * drop**2))

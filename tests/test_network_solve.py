@@ -253,3 +253,28 @@ def test_components_match_a_naive_union_find(seed):
     # the same partition: the label pairs (naive, refdem) are one-to-one
     assert np.unique(np.column_stack([naive, labels]), axis=0).shape[0] == count
     assert components(np.empty((0, 2), dtype=np.int64), 3)[0] == 3
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_condense_hands_the_current_forms_their_boundary_branches(seed):
+    # condense's electrode-touching branches are those CurrentForms would search for
+    # itself (the search it used before), so the forms are the same to the bit.
+    import dataclasses
+
+    from refdem.solvers import CurrentForms, _boundary
+
+    packing = small_packing(seed, n=150)
+    scene = refdem.prepare(packing)
+    network = scene.network(conductivity=KAPPA)
+    system = condense(network, scene.top, scene.bottom, voltage=VOLTAGE,
+                      active=scene.reduction.active)
+    searched = _boundary(network, system)
+    for name in ("free_end", "fixed_end", "conductances", "fixed_pairs", "fixed_conductances"):
+        assert np.array_equal(getattr(system.boundary, name), getattr(searched, name))
+    given = CurrentForms(network, system, scene.top)
+    found = CurrentForms(network, dataclasses.replace(system, boundary=None), scene.top)
+    for name in ("top_constant", "bottom_constant", "power_offset"):
+        assert getattr(given, name) == getattr(found, name)
+    for name in ("top_unknowns", "top_weights", "bottom_unknowns", "bottom_weights"):
+        assert np.array_equal(getattr(given, name), getattr(found, name))
+    assert system.boundary.free_end.size > 0
