@@ -137,7 +137,11 @@ dead-end pruning of `refdem.reduction` against the landed code),
 `bench_peer`, `bench_exact` and `bench_paper`: every absolute time in them
 is ~1.2-1.5x that of the runs at 20:11-20:30 for the same code paths (17k
 end to end 0.156 s here against 0.110 s then; 0.140 s against 0.136 s for
-6b75072 in the same run), so compare the same-run ratios.
+6b75072 in the same run), so compare the same-run ratios.  After the
+current forms took condense's boundary branches, `bench_prune_baseline` and
+`bench_peer` were rerun on that final code (23:56-00:05; the calibration
+mat-vec moved from 1.39 to 0.69 ms during the baseline run): the tables of
+those two are from the rerun.
 """
 
 
