@@ -50,7 +50,9 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-__all__ = ["AffineAggregationCycle", "COARSEST", "DAMPING", "block_matrix"]
+from .aggregation import aggregates
+
+__all__ = ["AffineAggregationCycle", "COARSEST", "DAMPING", "block_coo", "block_matrix"]
 
 #: Levels are coarsened until at most this many unknowns remain (dense Cholesky) [-].
 COARSEST = 2_000
@@ -78,14 +80,15 @@ def block_matrix(rows: np.ndarray, cols: np.ndarray, blocks: np.ndarray,
     return sp.bsr_matrix((data, cols, indptr), shape=(4 * nb, 4 * nb))
 
 
-def _block_coo(matrix: sp.bsr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def block_coo(matrix: sp.bsr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Block row and column of every stored 4 x 4 block of ``matrix``, and the blocks (a view)."""
     nb = matrix.shape[0] // 4
     rows = np.repeat(np.arange(nb), np.diff(matrix.indptr))
     return rows, matrix.indices.astype(np.int64), matrix.data
 
 
 def _diagonal_blocks(matrix: sp.bsr_matrix) -> np.ndarray:
-    rows, cols, data = _block_coo(matrix)
+    rows, cols, data = block_coo(matrix)
     nb = matrix.shape[0] // 4
     diagonal = np.zeros((nb, 4, 4))
     on = rows == cols
@@ -94,19 +97,11 @@ def _diagonal_blocks(matrix: sp.bsr_matrix) -> np.ndarray:
 
 
 def _aggregates(matrix: sp.bsr_matrix) -> tuple[np.ndarray, int]:
-    """Aggregate of every block and the count (pyamg's standard aggregation of the block graph)."""
-    from pyamg.aggregation.aggregate import standard_aggregation
-
+    """Aggregate of every block and the count: :func:`refdem.aggregation.aggregates` of the block graph."""
     nb = matrix.shape[0] // 4
     graph = sp.csr_matrix((np.ones(matrix.indices.size), matrix.indices, matrix.indptr),
                           shape=(nb, nb))
-    operator = sp.csr_matrix(standard_aggregation(graph)[0])
-    count = operator.shape[1]
-    labels = np.full(nb, -1, dtype=np.int64)
-    labels[np.repeat(np.arange(nb), np.diff(operator.indptr))] = operator.indices
-    alone = np.flatnonzero(labels < 0)
-    labels[alone] = count + np.arange(alone.size)
-    return labels, count + alone.size
+    return aggregates(graph)
 
 
 def _decouple_empty(matrix: sp.bsr_matrix) -> tuple[sp.bsr_matrix, np.ndarray]:
@@ -117,7 +112,7 @@ def _decouple_empty(matrix: sp.bsr_matrix) -> tuple[sp.bsr_matrix, np.ndarray]:
     its diagonal decouples it (its residual is always 0, so is its correction)
     and it is treated as fixed on the next level.
     """
-    rows, cols, data = _block_coo(matrix)
+    rows, cols, data = block_coo(matrix)
     on = np.flatnonzero(rows == cols)
     diagonal = data[on][:, np.arange(4), np.arange(4)]
     empty = diagonal == 0
@@ -192,7 +187,7 @@ class AffineAggregationCycle:
             interpolation[:, 0, 1:] = centres - coarse_centres[labels]
             interpolation[:, 1:, 1:] = np.eye(3)
             interpolation *= keep[:, :, None]  # fixed unknowns take nothing from the coarse level
-            rows, cols, data = _block_coo(current)
+            rows, cols, data = block_coo(current)
             galerkin = np.matmul(np.matmul(interpolation[rows].transpose(0, 2, 1), data),
                                  interpolation[cols])
             coarse = block_matrix(labels[rows], labels[cols], galerkin, count)

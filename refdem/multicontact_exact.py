@@ -50,7 +50,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import multicontact
-from .affine_aggregation import AffineAggregationCycle, block_matrix
+from .affine_aggregation import AffineAggregationCycle, block_coo, block_matrix
 from .conductance import GrainBoundary, check_conductivity
 from .effective import PorosityBounds, interior_value
 from .errors import ConvergenceError, InputError
@@ -251,10 +251,10 @@ def _blocks(geo: multicontact.Geometry, k_c: np.ndarray, kappa: float, number: n
 def _dirichlet(matrix: sp.bsr_matrix, fixed: np.ndarray) -> sp.bsr_matrix:
     """``matrix`` with the rows and columns of the ``fixed`` unknowns replaced by the identity's."""
     nb = matrix.shape[0] // 4
-    rows = np.repeat(np.arange(nb), np.diff(matrix.indptr))
+    rows, cols, blocks = block_coo(matrix)
     keep = (~fixed).reshape(nb, 4).astype(float)
-    data = matrix.data * keep[rows][:, :, None] * keep[matrix.indices][:, None, :]
-    diagonal = np.flatnonzero(rows == matrix.indices)
+    data = blocks * keep[rows][:, :, None] * keep[cols][:, None, :]
+    diagonal = np.flatnonzero(rows == cols)
     on = fixed.reshape(nb, 4)[rows[diagonal]]
     block, component = np.nonzero(on)
     data[diagonal[block], component, component] = 1.0
