@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import types
 
 import numpy as np
 import scipy.sparse as sp
@@ -56,6 +57,7 @@ from .effective import PorosityBounds, interior_value
 from .errors import ConvergenceError, InputError
 from .packing import Packing
 from .scene import Scene, check_layer, prepare
+from .solvers import ElectrodeForms, _pcg, has_cholmod
 
 __all__ = ["AUTO_DIRECT_LIMIT", "BODY_STIFFNESS", "ExactResult", "SOLVERS", "solve",
            "effective_conductivity"]
@@ -262,8 +264,6 @@ def _dirichlet(matrix: sp.bsr_matrix, fixed: np.ndarray) -> sp.bsr_matrix:
 
 
 def _factor(matrix: sp.csr_matrix):
-    from .solvers import has_cholmod
-
     if has_cholmod():
         from sksparse.cholmod import cholesky
 
@@ -273,21 +273,20 @@ def _factor(matrix: sp.csr_matrix):
     return lu.solve
 
 
-class _Forms:
+class _Forms(ElectrodeForms):
     """Electrode currents and power of an iterate (the forms :func:`refdem.solvers._pcg` reads).
 
     With ``X = x + x_p`` (``x`` zero on the fixed unknowns), ``I_top`` is the
     sum of ``(A X)`` over the top electrode's ``V`` rows, ``c + w . x``, and
     ``P = X . A X = P_0 - x . (b + r)`` with ``b = -(A x_p)`` off the fixed
-    unknowns and ``r = b - A x``, as :class:`refdem.solvers.CurrentForms`.
+    unknowns and ``r = b - A x`` (:class:`refdem.solvers.ElectrodeForms`).
     """
 
-    def __init__(self, full: sp.bsr_matrix, prescribed: np.ndarray, rhs: np.ndarray,
-                 fixed: np.ndarray, top_rows: np.ndarray, bottom_rows: np.ndarray,
-                 voltage: float, system) -> None:
+    def __init__(self, full: sp.bsr_matrix, prescribed: np.ndarray, fixed: np.ndarray,
+                 top_rows: np.ndarray, bottom_rows: np.ndarray, system) -> None:
         flows = full @ prescribed
         self.power_offset = float(prescribed @ flows)
-        self.rhs, self.voltage, self.system = rhs, voltage, system
+        self.system = system
         for side, rows in (("top", top_rows), ("bottom", bottom_rows)):
             indicator = np.zeros(prescribed.size)
             indicator[rows] = 1.0
@@ -296,32 +295,15 @@ class _Forms:
             setattr(self, f"{side}_constant", float(flows[rows].sum()))
             setattr(self, f"{side}_weights", weights)
 
-    def electrode_currents(self, x: np.ndarray) -> tuple[float, float]:
+    def _currents(self, x: np.ndarray) -> tuple[float, float]:
         return (self.top_constant + float(self.top_weights @ x),
                 self.bottom_constant + float(self.bottom_weights @ x))
-
-    def power(self, x: np.ndarray, residual: np.ndarray | None = None) -> float:
-        if residual is None:
-            residual = self.rhs - self.system.matrix @ x
-        return float(self.power_offset - (x @ self.rhs + x @ residual))
-
-    def mismatch(self, x: np.ndarray, power: float) -> float:
-        if not power > 0:
-            return np.inf
-        i_top, i_bottom = self.electrode_currents(x)
-        i_energy = power / self.voltage
-        return max(abs(i_top + i_bottom), abs(i_top - i_energy),
-                   abs(-i_bottom - i_energy)) / abs(i_energy)
 
 
 def _iterative(matrix: sp.bsr_matrix, rhs: np.ndarray, fixed: np.ndarray, centres: np.ndarray,
                forms: _Forms, rtol: float, max_iterations: int | None,
                x0: np.ndarray | None = None):
     """CG preconditioned by :class:`refdem.affine_aggregation.AffineAggregationCycle`."""
-    import types
-
-    from .solvers import _pcg
-
     start = time.perf_counter()
     cycle = AffineAggregationCycle(matrix, centres, fixed=fixed)
     system = forms.system
@@ -428,11 +410,8 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
         x += apply(rhs - matrix @ x)
         iterations, estimate = 2, float("nan")
     else:
-        import types
-
         system = types.SimpleNamespace(matrix=padded.tocsr(), rhs=rhs, voltage=float(voltage))
-        forms = _Forms(full, prescribed, rhs, fixed, top_rows, bottom_rows, float(voltage),
-                       system)
+        forms = _Forms(full, prescribed, fixed, top_rows, bottom_rows, system)
         guess = None
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float)

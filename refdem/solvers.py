@@ -138,7 +138,43 @@ def _boundary(network: Network, system: LinearSystem) -> BoundaryBranches:
                             pairs[both_fixed], conductances[both_fixed])
 
 
-class CurrentForms:
+class ElectrodeForms:
+    """What the CG loop measures of an iterate: electrode currents, power, their mismatch.
+
+    A subclass sets ``system`` (with ``matrix``, ``rhs`` and ``voltage``),
+    ``power_offset`` (``P_0``, the power of the prescribed potentials alone)
+    and ``_currents(x)``; :class:`CurrentForms` for a condensed network,
+    :mod:`refdem.multicontact_exact` for the exact multicontact model.
+    """
+
+    system: LinearSystem
+    power_offset: float
+
+    def _currents(self, x: np.ndarray) -> tuple[float, float]:
+        raise NotImplementedError
+
+    def electrode_currents(self, x: np.ndarray) -> tuple[float, float]:
+        """Return (I_top, I_bottom) [A] for unknowns ``x`` [V]; positive into the network."""
+        with one_blas_thread():
+            return self._currents(x)
+
+    def power(self, x: np.ndarray, residual: np.ndarray | None = None) -> float:
+        """Return the dissipated power ``P_0 - x . (rhs + r)`` [W] for unknowns ``x`` [V]."""
+        if residual is None:
+            residual = self.system.rhs - self.system.matrix @ x
+        return float(self.power_offset - (x @ self.system.rhs + x @ residual))
+
+    def mismatch(self, x: np.ndarray, power: float) -> float:
+        """Largest relative difference of I_top, -I_bottom and P / dV [-] (inf if P <= 0)."""
+        if not power > 0:
+            return np.inf
+        i_top, i_bottom = self._currents(x)
+        i_energy = power / self.system.voltage
+        return max(abs(i_top + i_bottom), abs(i_top - i_energy),
+                   abs(-i_bottom - i_energy)) / abs(i_energy)
+
+
+class CurrentForms(ElectrodeForms):
     r"""Electrode currents and dissipated power of an iterate, as forms in the unknowns.
 
     ``I_top = c_top - w_top . x[top_unknowns]`` (and likewise for the bottom)
@@ -188,29 +224,9 @@ class CurrentForms:
         self.power_offset = float(np.sum(k_mixed * v_fixed**2) + np.sum(k_fixed * drop**2))
         self.system = system
 
-    def electrode_currents(self, x: np.ndarray) -> tuple[float, float]:
-        """Return (I_top, I_bottom) [A] for unknowns ``x`` [V]; positive into the network."""
-        with one_blas_thread():
-            return self._currents(x)
-
     def _currents(self, x: np.ndarray) -> tuple[float, float]:
         return (float(self.top_constant - self.top_weights @ x[self.top_unknowns]),
                 float(self.bottom_constant - self.bottom_weights @ x[self.bottom_unknowns]))
-
-    def power(self, x: np.ndarray, residual: np.ndarray | None = None) -> float:
-        """Return the dissipated power sum K_ij (V_i - V_j)^2 [W] for unknowns ``x`` [V]."""
-        if residual is None:
-            residual = self.system.rhs - self.system.matrix @ x
-        return float(self.power_offset - (x @ self.system.rhs + x @ residual))
-
-    def mismatch(self, x: np.ndarray, power: float) -> float:
-        """Largest relative difference of I_top, -I_bottom and P / dV [-] (inf if P <= 0)."""
-        if not power > 0:
-            return np.inf
-        i_top, i_bottom = self._currents(x)
-        i_energy = power / self.system.voltage
-        return max(abs(i_top + i_bottom), abs(i_top - i_energy),
-                   abs(-i_bottom - i_energy)) / abs(i_energy)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
