@@ -57,6 +57,7 @@ from .effective import PorosityBounds, interior_value
 from .errors import ConvergenceError, InputError
 from .packing import Packing
 from .scene import Scene, check_layer, prepare
+from .solution import _check_iterations, _check_rtol
 from .solvers import ElectrodeForms, _pcg, has_cholmod
 
 __all__ = ["AUTO_DIRECT_LIMIT", "BODY_STIFFNESS", "ExactResult", "SOLVERS", "solve",
@@ -365,11 +366,12 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
     kappa = check_conductivity(conductivity)
     if not (isinstance(voltage, (int, float)) and np.isfinite(voltage) and voltage > 0):
         raise InputError(f"voltage must be a finite number > 0, got {voltage!r}")
-    if solver not in SOLVERS:
-        raise InputError(f"unknown solver {solver!r} for the exact multicontact model; use one "
-                         f"of {', '.join(map(repr, SOLVERS))}")
-    if not (isinstance(rtol, float | int) and 0 < rtol < 1):
-        raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
+    if not (isinstance(solver, str) and solver in SOLVERS):
+        raise InputError(f"unknown solver {solver!r} for the exact multicontact model "
+                         f"(particle_law='multicontact-exact'): it does not solve that model; "
+                         f"use one of {', '.join(map(repr, SOLVERS))}")
+    rtol = _check_rtol(rtol)
+    max_iterations = _check_iterations(max_iterations)
     check_layer(grain_boundary, scene.packing.radii)
     p = scene.packing
     n = p.n
@@ -424,7 +426,7 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
                 start_state[:] = x0
             guess = np.nan_to_num(start_state[particles], nan=0.0).ravel()
             guess[fixed] = 0.0
-        report = _iterative(padded, rhs, fixed, p.centers[particles], forms, float(rtol),
+        report = _iterative(padded, rhs, fixed, p.centers[particles], forms, rtol,
                             max_iterations, guess)
         x = np.array(report.x)
         iterations, estimate = report.iterations, report.error_estimate
@@ -438,7 +440,7 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
         "currents": abs(i_top + i_bottom) / abs(current),
         "power": abs(power - current * voltage) / power,
     }
-    tolerance = CHECK_TOLERANCE if method == "direct" else 4.0 * float(rtol)
+    tolerance = CHECK_TOLERANCE if method == "direct" else 4.0 * rtol
     enforced = check if method == "direct" else {k: check[k] for k in ("currents", "power")}
     if not (current > 0 and all(v <= tolerance for v in enforced.values())):
         raise ConvergenceError(f"the exact multicontact solution ({method}) fails its check: "

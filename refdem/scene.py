@@ -186,9 +186,6 @@ class Scene:
         """``particle_law="multicontact-exact"``: :func:`refdem.multicontact_exact.solve`."""
         from . import multicontact_exact
 
-        if not (isinstance(solver, str) and solver in multicontact_exact.SOLVERS):
-            raise InputError(f"solver {solver!r} does not solve particle_law={EXACT_LAW!r}; use "
-                             f"one of {', '.join(map(repr, multicontact_exact.SOLVERS))}")
         return multicontact_exact.solve(self, conductivity=conductivity, voltage=voltage,
                                         grain_boundary=grain_boundary, solver=solver, rtol=rtol,
                                         max_iterations=max_iterations, x0=x0)

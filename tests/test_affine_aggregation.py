@@ -123,6 +123,9 @@ def test_bad_options_are_refused():
     for bad in (0.0, 1.0, -1e-3, float("nan"), "1e-6"):
         with pytest.raises(InputError, match="rtol"):
             multicontact_exact.solve(scene, conductivity=1.0, rtol=bad)
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(InputError, match="max_iterations"):
+            multicontact_exact.solve(scene, conductivity=1.0, solver="cg", max_iterations=bad)
     with pytest.raises(refdem.errors.ConvergenceError, match="did not meet"):
         multicontact_exact.solve(scene, conductivity=1.0, solver="cg", rtol=1e-12,
                                  max_iterations=2)
