@@ -226,17 +226,26 @@ class ExactResult(PorosityBounds):
                 f"{self.unknowns} unknowns)")
 
 
+def _jump_vectors(geo: multicontact.Geometry) -> tuple[np.ndarray, np.ndarray]:
+    """``u_i = (1, ell_i n)`` and ``u_j = (-1, ell_j n)``, shape (m, 4) each.
+
+    The port jump of contact k is ``u_i . X_i + u_j . X_j`` with ``X = (V, E)``
+    of its two particles.
+    """
+    ones = np.ones(geo.pairs.shape[0])
+    return (np.column_stack([ones, geo.arms[:, :1] * geo.normals]),
+            np.column_stack([-ones, geo.arms[:, 1:] * geo.normals]))
+
+
 def _blocks(geo: multicontact.Geometry, k_c: np.ndarray, kappa: float, number: np.ndarray,
             count: int) -> sp.bsr_matrix:
     """The energy's matrix, 4 x 4 blocks per particle (V_i, E_i) interleaved: J^T diag(K_c) J + bodies.
 
-    ``number`` is each particle's block (-1 where removed); the port jump of
-    contact k is ``u_i . X_i + u_j . X_j`` with ``u_i = (1, ell_i n)`` and
-    ``u_j = (-1, ell_j n)``.
+    ``number`` is each particle's block (-1 where removed); the port jumps are
+    those of :func:`_jump_vectors`.
     """
     bi, bj = number[geo.pairs[:, 0]], number[geo.pairs[:, 1]]
-    u_i = np.column_stack([np.ones(k_c.size), geo.arms[:, :1] * geo.normals])
-    u_j = np.column_stack([-np.ones(k_c.size), geo.arms[:, 1:] * geo.normals])
+    u_i, u_j = _jump_vectors(geo)
     weighted = k_c[:, None] * u_i
     bodies = np.zeros((count, 4, 4))
     inside = number >= 0
@@ -450,8 +459,7 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
     potentials[particles] = blocks[:, 0]
     fields = np.full((n, 3), np.nan)
     fields[particles] = blocks[:, 1:]
-    u_i = np.column_stack([np.ones(k_c.size), geo.arms[:, :1] * geo.normals])
-    u_j = np.column_stack([-np.ones(k_c.size), geo.arms[:, 1:] * geo.normals])
+    u_i, u_j = _jump_vectors(geo)
     jumps = (np.einsum("ki,ki->k", u_i, blocks[number[geo.pairs[:, 0]]])
              + np.einsum("ki,ki->k", u_j, blocks[number[geo.pairs[:, 1]]]))
     branch = np.zeros(len(pairs))
