@@ -299,6 +299,28 @@ def _free_block(ff_i: np.ndarray, ff_j: np.ndarray, ff_k: np.ndarray,
     return matrix
 
 
+def _boundary(pairs: np.ndarray, conductances: np.ndarray, fi: np.ndarray,
+              fj: np.ndarray) -> BoundaryBranches:
+    """The branches touching a prescribed node, from each end's unknown number (-1: prescribed)."""
+    mixed_i = (fi >= 0) & (fj < 0)
+    mixed_j = (fj >= 0) & (fi < 0)
+    both_fixed = (fi < 0) & (fj < 0)
+    return BoundaryBranches(np.concatenate([fi[mixed_i], fj[mixed_j]]),
+                            np.concatenate([pairs[mixed_i, 1], pairs[mixed_j, 0]]),
+                            np.concatenate([conductances[mixed_i], conductances[mixed_j]]),
+                            pairs[both_fixed], conductances[both_fixed])
+
+
+def boundary_branches(network: Network, system: LinearSystem) -> BoundaryBranches:
+    """The :class:`BoundaryBranches` of a system built without them (what :func:`condense` keeps)."""
+    pairs, conductances = network.pairs, network.conductances
+    keep = system.active[pairs[:, 0]] & system.active[pairs[:, 1]]
+    pairs, conductances = pairs[keep], conductances[keep]
+    number = np.full(network.n, -1, dtype=np.int64)
+    number[system.free] = np.arange(system.free.size)
+    return _boundary(pairs, conductances, number[pairs[:, 0]], number[pairs[:, 1]])
+
+
 def condense(network: Network, top: np.ndarray, bottom: np.ndarray, *, voltage: float,
              active: np.ndarray | None = None) -> LinearSystem:
     """Eliminate the electrode nodes (Eqs. 7-9), assembling K_uu directly.
@@ -347,16 +369,10 @@ def condense(network: Network, top: np.ndarray, bottom: np.ndarray, *, voltage: 
                 + np.bincount(fj[fj >= 0], weights=conductances[fj >= 0], minlength=nu))
     matrix = _free_block(fi[both_free], fj[both_free], conductances[both_free], diagonal)
     # Branches with one free and one prescribed end feed I_res.
-    mixed_i = (fi >= 0) & (fj < 0)
-    mixed_j = (fj >= 0) & (fi < 0)
-    free_end = np.concatenate([fi[mixed_i], fj[mixed_j]])
-    fixed_end = np.concatenate([j[mixed_i], i[mixed_j]])
-    k_mixed = np.concatenate([conductances[mixed_i], conductances[mixed_j]])
-    rhs = np.bincount(free_end, weights=k_mixed * potentials[fixed_end], minlength=nu)
+    boundary = _boundary(pairs, conductances, fi, fj)
+    rhs = np.bincount(boundary.free_end, weights=boundary.conductances
+                      * potentials[boundary.fixed_end], minlength=nu)
     prescribed = np.where(active, potentials, np.nan)
-    both_fixed = (fi < 0) & (fj < 0)
-    boundary = BoundaryBranches(free_end, fixed_end, k_mixed, pairs[both_fixed],
-                                conductances[both_fixed])
     return LinearSystem(matrix=matrix, rhs=rhs, free=free, prescribed=prescribed,
                         active=np.array(active, dtype=bool), voltage=float(voltage),
                         boundary=boundary)

@@ -35,7 +35,7 @@ import scipy.sparse.linalg as spla
 from threadpoolctl import threadpool_limits
 
 from .errors import ConvergenceError, InputError, SingularSystemError
-from .network import BoundaryBranches, LinearSystem, Network
+from .network import LinearSystem, Network, boundary_branches
 from .parallel import row_block_matvec
 
 __all__ = ["SolverReport", "Problem", "CurrentForms", "SOLVERS", "AUTO_DIRECT_LIMIT",
@@ -120,24 +120,6 @@ class SolverReport:
                 f"{self.seconds:.3f} s)")
 
 
-def _boundary(network: Network, system: LinearSystem) -> BoundaryBranches:
-    """The electrode-touching branches of ``system`` searched in ``network`` (what condense keeps)."""
-    pairs, conductances = network.pairs, network.conductances
-    keep = system.active[pairs[:, 0]] & system.active[pairs[:, 1]]
-    pairs, conductances = pairs[keep], conductances[keep]
-    number = np.full(network.n, -1, dtype=np.int64)
-    number[system.free] = np.arange(system.free.size)
-    i, j = pairs[:, 0], pairs[:, 1]
-    fi, fj = number[i], number[j]
-    mixed_i = (fi >= 0) & (fj < 0)
-    mixed_j = (fj >= 0) & (fi < 0)
-    both_fixed = (fi < 0) & (fj < 0)
-    return BoundaryBranches(np.concatenate([fi[mixed_i], fj[mixed_j]]),
-                            np.concatenate([j[mixed_i], i[mixed_j]]),
-                            np.concatenate([conductances[mixed_i], conductances[mixed_j]]),
-                            pairs[both_fixed], conductances[both_fixed])
-
-
 class ElectrodeForms:
     """What the CG loop measures of an iterate: electrode currents, power, their mismatch.
 
@@ -197,7 +179,8 @@ class CurrentForms(ElectrodeForms):
         potentials = system.prescribed
         # Branches with one free and one prescribed end feed the electrode
         # currents linearly; branches with two prescribed ends add constants.
-        boundary = system.boundary if system.boundary is not None else _boundary(network, system)
+        boundary = (system.boundary if system.boundary is not None
+                    else boundary_branches(network, system))
         free_end, fixed_end = boundary.free_end, boundary.fixed_end
         k_mixed = boundary.conductances
         v_fixed = potentials[fixed_end]

@@ -261,14 +261,15 @@ def test_condense_hands_the_current_forms_their_boundary_branches(seed):
     # itself (the search it used before), so the forms are the same to the bit.
     import dataclasses
 
-    from refdem.solvers import CurrentForms, _boundary
+    from refdem.network import boundary_branches
+    from refdem.solvers import CurrentForms
 
     packing = small_packing(seed, n=150)
     scene = refdem.prepare(packing)
     network = scene.network(conductivity=KAPPA)
     system = condense(network, scene.top, scene.bottom, voltage=VOLTAGE,
                       active=scene.reduction.active)
-    searched = _boundary(network, system)
+    searched = boundary_branches(network, dataclasses.replace(system, boundary=None))
     for name in ("free_end", "fixed_end", "conductances", "fixed_pairs", "fixed_conductances"):
         assert np.array_equal(getattr(system.boundary, name), getattr(searched, name))
     given = CurrentForms(network, system, scene.top)
