@@ -227,6 +227,13 @@ def _guess(packing: Packing, previous: Packing | None, potentials: np.ndarray | 
     return guess, float(np.mean(np.isfinite(guess)))
 
 
+def _refuse_exact_law(particle_law: Any) -> None:
+    if isinstance(particle_law, str) and particle_law == EXACT_LAW:
+        raise InputError(f"particle_law={EXACT_LAW!r} is not solved along a trajectory (its "
+                         "result is not a network's: no warm start, no tensor); use "
+                         "refdem.multicontact_exact.effective_conductivity per frame")
+
+
 def conductivity_trajectory(frames: Iterable[Packing], *, conductivity: float,
                             neck: str | Callable = "constant_volume", correction: bool = True,
                             grain_boundary: GrainBoundary | None = None,
@@ -268,10 +275,7 @@ def conductivity_trajectory(frames: Iterable[Packing], *, conductivity: float,
 
     if total is None and hasattr(frames, "__len__"):
         total = len(frames)  # type: ignore[arg-type]
-    if isinstance(particle_law, str) and particle_law == EXACT_LAW:
-        raise InputError(f"particle_law={EXACT_LAW!r} is not solved along a trajectory (its "
-                         "result is not a network's: no warm start, no tensor); use "
-                         "refdem.multicontact_exact.effective_conductivity per frame")
+    _refuse_exact_law(particle_law)
     started = time.perf_counter()
     previous: Packing | None = None
     potentials: np.ndarray | None = None
@@ -589,9 +593,7 @@ def run_cli(args: Any) -> int:
     from .cli import grain_boundary_option
 
     layer, _ = grain_boundary_option(args, None, unit)  # THICKNESS in the file's unit
-    if args.particle_law == EXACT_LAW:  # before any output directory is made
-        raise InputError(f"--particle-law {EXACT_LAW} is not solved along a trajectory; use "
-                         "refdem conductivity per frame")
+    _refuse_exact_law(args.particle_law)  # before any output directory is made
     model = {"conductivity": args.conductivity, "neck": args.neck,
              "correction": not args.no_correction, "grain_boundary": layer,
              "particle_law": args.particle_law, "axis": "xyz".index(args.axis),
