@@ -166,9 +166,11 @@ class Scene:
         from .effective import Effective
 
         if isinstance(particle_law, str) and particle_law == EXACT_LAW:
-            return self._exact(conductivity=conductivity, grain_boundary=grain_boundary,
-                               voltage=voltage, solver=solver, rtol=rtol, x0=x0,
-                               max_iterations=max_iterations)
+            from . import multicontact_exact
+
+            return multicontact_exact.solve(self, conductivity=conductivity, voltage=voltage,
+                                            grain_boundary=grain_boundary, solver=solver,
+                                            rtol=rtol, max_iterations=max_iterations, x0=x0)
         start = time.perf_counter()
         network = self.network(conductivity=conductivity, particle_law=particle_law,
                                grain_boundary=grain_boundary)
@@ -181,14 +183,6 @@ class Scene:
                        total=sum(self.seconds.values()) + elapsed)
         return Effective.from_solution(solution, conductivity=conductivity, length=self.length,
                                        area=self.area, scene=self, seconds=seconds)
-
-    def _exact(self, *, conductivity, grain_boundary, voltage, solver, rtol, x0, max_iterations):
-        """``particle_law="multicontact-exact"``: :func:`refdem.multicontact_exact.solve`."""
-        from . import multicontact_exact
-
-        return multicontact_exact.solve(self, conductivity=conductivity, voltage=voltage,
-                                        grain_boundary=grain_boundary, solver=solver, rtol=rtol,
-                                        max_iterations=max_iterations, x0=x0)
 
 
 def outside_domain(packing: Packing, *, tolerance: float = TOUCH_TOLERANCE) -> np.ndarray:

@@ -38,7 +38,7 @@ from .errors import ConvergenceError, InputError, SingularSystemError
 from .network import LinearSystem, Network, boundary_branches
 from .parallel import row_block_matvec
 
-__all__ = ["SolverReport", "Problem", "CurrentForms", "SOLVERS", "AUTO_DIRECT_LIMIT",
+__all__ = ["SolverReport", "Problem", "ElectrodeForms", "CurrentForms", "SOLVERS", "AUTO_DIRECT_LIMIT",
            "AUTO_AGGREGATION_LIMIT", "has_cholmod"]
 
 #: ``solver="auto"`` factorises systems up to this many unknowns; above, it
