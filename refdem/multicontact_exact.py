@@ -322,6 +322,60 @@ def _iterative(matrix: sp.bsr_matrix, rhs: np.ndarray, fixed: np.ndarray, centre
     return _pcg(problem, cycle, "affine-aggregation", budget, start, x0)
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Assembly:
+    """The exact model's system on the active particles (block ``number[i]`` of particle i)."""
+
+    geo: multicontact.Geometry   # of the active contacts
+    k_c: np.ndarray              # port pair (and grain boundary) of each active contact [S]
+    particles: np.ndarray        # the active particles, in block order
+    number: np.ndarray           # block of every particle, -1 where removed
+    full: sp.bsr_matrix          # the energy's matrix, every unknown
+    padded: sp.bsr_matrix        # the same with identity rows for the fixed unknowns
+    fixed: np.ndarray            # the electrodes' V [-]
+    prescribed: np.ndarray       # their potentials, 0 elsewhere [V]
+    rhs: np.ndarray              # -(A x_p) off the fixed unknowns, 0 on them
+    top_rows: np.ndarray         # the electrodes' V rows
+    bottom_rows: np.ndarray
+
+
+def _assemble(scene: Scene, *, kappa: float, grain_boundary: GrainBoundary | None,
+              body_stiffness: float, voltage: float) -> _Assembly:
+    """Assemble the exact model's system of a scene (:func:`solve`)."""
+    p = scene.packing
+    n = p.n
+    contacts = scene.reduction.branches
+    pairs = scene.contacts.pairs
+    geo = multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]], p.radii,
+                                scene.necks.neck_radii, body_stiffness=body_stiffness)
+    geo = dataclasses.replace(geo, pairs=pairs[contacts], distances=geo.distances[contacts],
+                              normals=geo.normals[contacts], arms=geo.arms[contacts],
+                              ports=geo.ports[contacts], neck_radii=geo.neck_radii[contacts])
+    resistance = 1.0 / (kappa * geo.ports[:, 0]) + 1.0 / (kappa * geo.ports[:, 1])
+    if grain_boundary is not None:
+        resistance = resistance + 1.0 / grain_boundary.conductances(geo.neck_radii, kappa)
+    k_c = 1.0 / resistance
+
+    active = scene.reduction.active
+    particles = np.flatnonzero(active)
+    count = particles.size
+    number = np.full(n, -1, dtype=np.int64)
+    number[particles] = np.arange(count)
+    full = _blocks(geo, k_c, kappa, number, count)
+    # Electrode particles removed by the reduction (floating) hold no block.
+    top_rows, bottom_rows = (4 * number[side][number[side] >= 0]
+                             for side in (scene.top, scene.bottom))
+    fixed = np.zeros(4 * count, dtype=bool)
+    fixed[top_rows] = fixed[bottom_rows] = True
+    prescribed = np.zeros(4 * count)
+    prescribed[top_rows] = float(voltage)
+    rhs = -(full @ prescribed)
+    rhs[fixed] = 0.0
+    padded = _dirichlet(full, fixed)
+    return _Assembly(geo, k_c, particles, number, full, padded, fixed, prescribed, rhs,
+                     top_rows, bottom_rows)
+
+
 def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
           grain_boundary: GrainBoundary | None = None,
           body_stiffness: float = BODY_STIFFNESS, solver: str = "auto",
@@ -384,34 +438,12 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
     check_layer(grain_boundary, scene.packing.radii)
     p = scene.packing
     n = p.n
-    contacts = scene.reduction.branches
-    pairs = scene.contacts.pairs
-    geo = multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]], p.radii,
-                                scene.necks.neck_radii, body_stiffness=body_stiffness)
-    geo = dataclasses.replace(geo, pairs=pairs[contacts], distances=geo.distances[contacts],
-                              normals=geo.normals[contacts], arms=geo.arms[contacts],
-                              ports=geo.ports[contacts], neck_radii=geo.neck_radii[contacts])
-    resistance = 1.0 / (kappa * geo.ports[:, 0]) + 1.0 / (kappa * geo.ports[:, 1])
-    if grain_boundary is not None:
-        resistance = resistance + 1.0 / grain_boundary.conductances(geo.neck_radii, kappa)
-    k_c = 1.0 / resistance
-
-    active = scene.reduction.active
-    particles = np.flatnonzero(active)
-    count = particles.size
-    number = np.full(n, -1, dtype=np.int64)
-    number[particles] = np.arange(count)
-    full = _blocks(geo, k_c, kappa, number, count)
-    # Electrode particles removed by the reduction (floating) hold no block.
-    top_rows, bottom_rows = (4 * number[side][number[side] >= 0]
-                             for side in (scene.top, scene.bottom))
-    fixed = np.zeros(4 * count, dtype=bool)
-    fixed[top_rows] = fixed[bottom_rows] = True
-    prescribed = np.zeros(4 * count)
-    prescribed[top_rows] = float(voltage)
-    rhs = -(full @ prescribed)
-    rhs[fixed] = 0.0
-    padded = _dirichlet(full, fixed)
+    pairs, contacts = scene.contacts.pairs, scene.reduction.branches
+    a = _assemble(scene, kappa=kappa, grain_boundary=grain_boundary,
+                  body_stiffness=body_stiffness, voltage=float(voltage))
+    geo, k_c, particles, number, count = a.geo, a.k_c, a.particles, a.number, a.particles.size
+    full, padded, fixed, prescribed, rhs = a.full, a.padded, a.fixed, a.prescribed, a.rhs
+    top_rows, bottom_rows = a.top_rows, a.bottom_rows
     unknowns = int(np.count_nonzero(~fixed))
     method = solver if solver != "auto" else ("direct" if unknowns <= AUTO_DIRECT_LIMIT else "cg")
     if method == "direct":

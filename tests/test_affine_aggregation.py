@@ -13,26 +13,12 @@ from refdem.errors import InputError
 
 
 def _exact_system(packing):
-    """The padded block system of multicontact_exact.solve, rebuilt through its helpers."""
+    """The padded block system multicontact_exact.solve builds (its own assembly)."""
     scene = refdem.prepare(packing, neck="geometric", correction=False)
-    p = scene.packing
-    pairs = scene.contacts.pairs
-    geo = refdem.multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]],
-                                       p.radii, scene.necks.neck_radii,
-                                       body_stiffness=multicontact_exact.BODY_STIFFNESS)
-    live = scene.reduction.branches
-    import dataclasses
-    geo = dataclasses.replace(geo, pairs=pairs[live], normals=geo.normals[live],
-                              arms=geo.arms[live], ports=geo.ports[live])
-    k_c = 1.0 / (1.0 / geo.ports[:, 0] + 1.0 / geo.ports[:, 1])
-    particles = np.flatnonzero(scene.reduction.active)
-    number = np.full(p.n, -1)
-    number[particles] = np.arange(particles.size)
-    full = multicontact_exact._blocks(geo, k_c, 1.0, number, particles.size)
-    fixed = np.zeros(4 * particles.size, dtype=bool)
-    for side in (scene.top, scene.bottom):
-        fixed[4 * number[side][number[side] >= 0]] = True
-    return multicontact_exact._dirichlet(full, fixed), fixed, p.centers[particles]
+    system = multicontact_exact._assemble(scene, kappa=1.0, grain_boundary=None,
+                                          body_stiffness=multicontact_exact.BODY_STIFFNESS,
+                                          voltage=1.0)
+    return system.padded, system.fixed, scene.packing.centers[system.particles]
 
 
 def _dense_operator(cycle, size):
