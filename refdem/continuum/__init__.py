@@ -16,12 +16,35 @@ The counterpart of the network model (MODEL.md section 8)::
 Method, conventions and measurements: docs/continuum.md.
 """
 
-from .cli import add_continuum_parser, run_continuum
-from .effective import ContinuumResult, effective_conductivity, peak_rss, solve_image
-from .image import VoxelImage, voxelize
-from .interior import default_window, interior_conductivity, interior_gradient
-from .pcg import AMG_METHODS, SolverFacts
-from .study import Extrapolation, ResolutionStudy, resolution_study, richardson
+import importlib
+
+# The package loads its modules on first use (PEP 562): the network's
+# interior estimator (refdem.effective) needs only the light .interior, and
+# should not pay for scipy.ndimage and scipy.integrate on the first solve.
+_HOME = {
+    "add_continuum_parser": "cli", "run_continuum": "cli",
+    "ContinuumResult": "effective", "effective_conductivity": "effective",
+    "peak_rss": "effective", "solve_image": "effective",
+    "VoxelImage": "image", "voxelize": "image",
+    "default_window": "interior", "interior_conductivity": "interior",
+    "interior_gradient": "interior",
+    "AMG_METHODS": "pcg", "SolverFacts": "pcg",
+    "Extrapolation": "study", "ResolutionStudy": "study", "resolution_study": "study",
+    "richardson": "study",
+}
+
+
+def __getattr__(name: str):
+    if name not in _HOME:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "AMG_METHODS",
