@@ -33,10 +33,13 @@ mat-vecs of the finest matrix: one for ``s`` and a product with ``A P``
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+
+from .parallel import row_block_matvec
 
 __all__ = ["AggregationCycle", "COARSEST", "CORRECTION_SCALE", "DAMPING"]
 
@@ -104,6 +107,8 @@ class _Level:
     labels: np.ndarray             # aggregate of each unknown
     count: int                     # unknowns of the next level
     times_p: sp.csr_matrix         # A P
+    product: Callable              # product(x, out): out[:] = A x on every thread
+    times_p_product: Callable      # the same for A P
 
 
 class AggregationCycle:
@@ -121,7 +126,10 @@ class AggregationCycle:
     Notes
     -----
     ``cycle(r)`` returns ``B r`` [V] for a residual ``r`` [A]; ``sizes`` lists
-    the unknowns per level, finest first.
+    the unknowns per level, finest first.  The products with ``A`` and ``A P``
+    run by row blocks on every thread (:func:`refdem.parallel.row_block_matvec`,
+    the same sums row by row as scipy's product); ``matvec`` is the finest
+    level's, for the CG to share instead of splitting the matrix again.
     """
 
     def __init__(self, matrix: sp.csr_matrix, *, coarsest: int | None = None,
@@ -140,7 +148,8 @@ class AggregationCycle:
             diagonal = current.diagonal()
             times_p, coarse = galerkin(current, labels, count)
             self.levels.append(_Level(current, _damping(current, diagonal) / diagonal,
-                                      labels, count, times_p))
+                                      labels, count, times_p, row_block_matvec(current),
+                                      row_block_matvec(times_p)))
             current = coarse
         self.coarsest = current
         dense = current.toarray()
@@ -152,6 +161,13 @@ class AggregationCycle:
             # contrast): Jacobi there keeps B symmetric positive definite.
             self._factor = None
         self._coarse_smoothing = _damping(current, current.diagonal()) / current.diagonal()
+
+    @property
+    def matvec(self) -> Callable:
+        """``matvec(x, out)``: ``out[:] = A x`` for the finest matrix, on every thread."""
+        if self.levels:
+            return self.levels[0].product
+        return row_block_matvec(self.coarsest)
 
     @property
     def sizes(self) -> list[int]:
@@ -169,13 +185,16 @@ class AggregationCycle:
             return sla.cho_solve(self._factor, r, check_finite=False)
         level = self.levels[depth]
         x = level.smoothing * r
-        s = level.matrix @ x
+        s = np.empty_like(x)
+        level.product(x, s)
         np.subtract(r, s, out=s)
         coarse = self._cycle(depth + 1, np.bincount(level.labels, weights=s,
                                                      minlength=level.count))
         coarse *= self.scale
         x += coarse[level.labels]
-        s -= level.times_p @ coarse
+        update = np.empty_like(x)
+        level.times_p_product(coarse, update)
+        s -= update
         s *= level.smoothing
         x += s
         return x

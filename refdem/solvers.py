@@ -375,7 +375,8 @@ RITZ_SAFETY = 2.0
 
 
 def _pcg(problem: Problem, preconditioner: Callable[[np.ndarray], np.ndarray] | None, name: str,
-         max_iterations: int, start: float, x0: np.ndarray | None) -> SolverReport:
+         max_iterations: int, start: float, x0: np.ndarray | None,
+         matvec: Callable[[np.ndarray, np.ndarray], None] | None = None) -> SolverReport:
     """Preconditioned CG with the stopping rule of the module docstring.
 
     The energy error ``||e_k||_K^2 = P(x_k) - P*`` is estimated from below by
@@ -397,21 +398,25 @@ def _pcg(problem: Problem, preconditioner: Callable[[np.ndarray], np.ndarray] | 
     between candidate iterations and is recomputed exactly (two dot products)
     wherever the rule may stop; the history's ``power`` is that sequence and
     ``energy_error_estimate`` the lower estimate except at those iterations.
+    ``matvec(x, out)`` is a product with ``K_uu`` already split into row
+    blocks (a preconditioner's, shared); by default the CG splits its own.
     """
     with one_blas_thread():
-        return _pcg_pinned(problem, preconditioner, name, max_iterations, start, x0)
+        return _pcg_pinned(problem, preconditioner, name, max_iterations, start, x0, matvec)
 
 
 def _pcg_pinned(problem: Problem, preconditioner: Callable[[np.ndarray], np.ndarray] | None,
                 name: str, max_iterations: int, start: float,
-                x0: np.ndarray | None) -> SolverReport:
+                x0: np.ndarray | None,
+                matvec: Callable[[np.ndarray, np.ndarray], None] | None = None) -> SolverReport:
     system, forms, rtol = problem.system, problem.forms, problem.rtol
     scale = None
     if preconditioner is None:
         scale = 1.0 / np.sqrt(system.matrix.diagonal())
         system, forms = _scaled(system, forms, scale)
     matrix, rhs = system.matrix, system.rhs
-    matvec = row_block_matvec(matrix)
+    if matvec is None or scale is not None:
+        matvec = row_block_matvec(matrix)
     if x0 is None:
         x = np.zeros_like(rhs)
     else:
@@ -554,7 +559,8 @@ def _aggregation(problem: Problem, max_iterations: int | None = None,
     with one_blas_thread():
         cycle = AggregationCycle(problem.system.matrix)
     budget = max_iterations or problem.max_iterations or max(500, problem.system.rhs.size)
-    return _pcg(problem, cycle, "aggregation", budget, start, problem.x0 if x0 is None else x0)
+    return _pcg(problem, cycle, "aggregation", budget, start, problem.x0 if x0 is None else x0,
+                matvec=cycle.matvec)
 
 
 def _auto(problem: Problem) -> SolverReport:
