@@ -8,6 +8,7 @@ sum of their radii; the overlap is ``h = r_i + r_j - d > 0``.  Tangent pairs
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -53,53 +54,61 @@ class Contacts:
         return np.bincount(self.pairs.ravel(), minlength=self.n_particles)
 
 
-def _slab_pairs(points: np.ndarray, cut: float, labels: np.ndarray) -> list[np.ndarray]:
-    """Pairs of ``points`` closer than ``cut``, found in slabs along x on every thread.
+#: ``emit(i, j)``: a block of output from found pairs (particle indices, either first).
+Emit = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
-    Slab s is ``[x_s, x_(s+1))`` (equal counts); its tree also holds the points
-    within ``cut`` of it, and it keeps the pairs whose lower slab is s, so every
-    pair is found exactly once.  Returns blocks of ``labels`` pairs.
+
+def _slab_blocks(points: np.ndarray, cut: float, labels: np.ndarray, emit: Emit
+                 ) -> list[np.ndarray]:
+    """``emit`` of the pairs of ``points`` closer than ``cut``, found in slabs along x on every thread.
+
+    The points are ordered by x and cut into one run of equal count per
+    thread; slab s's tree holds its run and the points after it closer than
+    ``cut`` along x, and keeps the pairs whose first end (in that order) lies
+    in the run, so every pair is found exactly once (its second end follows
+    the first by less than ``cut`` in x).  ``emit`` gets the ``labels`` of
+    both ends and runs on the thread that found them.
     """
     threads = num_threads()
     if threads == 1 or points.shape[0] < 1 << 16:
         found = cKDTree(points, balanced_tree=False, compact_nodes=False).query_pairs(
             cut, output_type="ndarray")
-        return [labels[found]] if found.size else []
-    x = np.ascontiguousarray(points[:, 0])
-    ks = [(x.size * k) // threads for k in range(1, threads)]
-    edges = np.partition(x, ks)[ks]
-    slab = np.searchsorted(edges, x, side="right")
-    lows = np.concatenate([[-np.inf], edges])
-    highs = np.concatenate([edges, [np.inf]])
+        return [emit(labels[found[:, 0]], labels[found[:, 1]])] if found.size else []
+    order = np.argsort(points[:, 0])
+    x = points[order, 0]
+    ordered_labels = labels[order]
+    runs = [(x.size * k) // threads for k in range(threads + 1)]
     blocks: list[np.ndarray | None] = [None] * threads
 
-    def search(start: int, stop: int) -> None:
-        for s in range(start, stop):
-            near = np.flatnonzero((x >= lows[s] - cut) & (x < highs[s] + cut))
-            found = cKDTree(points[near], balanced_tree=False, compact_nodes=False).query_pairs(
-                cut, output_type="ndarray")
-            found = near[found]
-            keep = np.minimum(slab[found[:, 0]], slab[found[:, 1]]) == s
-            blocks[s] = labels[found[keep]]
+    def search(begin: int, end: int) -> None:
+        for s in range(begin, end):
+            lo, hi = runs[s], runs[s + 1]
+            stop = int(np.searchsorted(x, x[hi - 1] + cut, side="right"))
+            found = cKDTree(points[order[lo:stop]], balanced_tree=False,
+                            compact_nodes=False).query_pairs(cut, output_type="ndarray")
+            first, second = found[:, 0], found[:, 1]  # first < second: x order
+            keep = first < hi - lo
+            here = ordered_labels[lo:stop]
+            blocks[s] = emit(here[first[keep]], here[second[keep]])
 
     for_chunks(search, threads, 1)
     return [block for block in blocks if block is not None and block.size]
 
 
-def _class_pairs(centers: np.ndarray, radii: np.ndarray, extra: float, *,
-                 balanced: bool = True) -> np.ndarray:
-    """Every pair (either index first) with ``d_ij <= cut(i, j)``: a superset of the near pairs.
+def _class_blocks(centers: np.ndarray, radii: np.ndarray, extra: float, emit: Emit, *,
+                  balanced: bool) -> list[np.ndarray]:
+    """``emit`` of every pair with ``d_ij <= cut(i, j)``: a superset of the near pairs.
 
     Spheres are split into size classes ``(r_max / 2^(c+1), r_max / 2^c]``;
     each pair of classes is searched with its own cut-off, the sum of the
     classes' largest radii plus ``extra``, so a size ratio of 15 costs little
-    more than a monodisperse packing.  The order is that of the tree searches
-    (deterministic; the sample generators' force sums depend on it, so their
-    trees stay ``balanced``; an unbalanced tree builds 2-3 times faster and
-    finds the same pairs in another order).
+    more than a monodisperse packing.  ``balanced`` trees search one class
+    on one thread in a fixed order (the sample generators' force sums depend
+    on it); otherwise a class searches with unbalanced trees (2-3 times
+    faster to build) in slabs on every thread (:func:`_slab_blocks`).
     """
     if radii.shape[0] < 2:
-        return np.empty((0, 2), dtype=np.int64)
+        return []
     r_max = float(np.max(radii))
     classes = np.floor(np.log2(r_max / radii)).astype(np.int64)
     members = [np.flatnonzero(classes == c) for c in range(int(classes.max()) + 1)]
@@ -117,28 +126,51 @@ def _class_pairs(centers: np.ndarray, radii: np.ndarray, extra: float, *,
         for b in range(a, len(members)):
             cut = tops[a] + tops[b] + extra
             if a == b and not balanced:
-                blocks.extend(_slab_pairs(centers[members[a]], cut, members[a]))
+                blocks.extend(_slab_blocks(centers[members[a]], cut, members[a], emit))
             elif a == b:
                 local = tree(a).query_pairs(cut, output_type="ndarray")
                 if local.size:
-                    blocks.append(members[a][local])
+                    blocks.append(emit(members[a][local[:, 0]], members[a][local[:, 1]]))
             else:
                 found = tree(a).sparse_distance_matrix(tree(b), cut, output_type="ndarray")
                 if found.size:
-                    blocks.append(np.column_stack([members[a][found["i"]], members[b][found["j"]]]))
+                    blocks.append(emit(members[a][found["i"]], members[b][found["j"]]))
+    return blocks
+
+
+def _class_pairs(centers: np.ndarray, radii: np.ndarray, extra: float) -> np.ndarray:
+    """The pairs of :func:`_class_blocks` (either index first), in the balanced trees' order."""
+    blocks = _class_blocks(centers, radii, extra, lambda i, j: np.column_stack([i, j]),
+                           balanced=True)
     if not blocks:
         return np.empty((0, 2), dtype=np.int64)
     return np.concatenate(blocks).astype(np.int64, copy=False)
 
 
-def _sorted_keys(centers: np.ndarray, radii: np.ndarray, extra: float) -> np.ndarray:
-    """Candidate pairs of :func:`_class_pairs` as sorted keys ``i n + j`` with ``i < j``."""
-    pairs = _class_pairs(centers, radii, extra, balanced=False)
+def _sorted_keys(centers: np.ndarray, radii: np.ndarray, extra: float,
+                 within: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+                 ) -> np.ndarray:
+    """Candidate pairs of :func:`_class_blocks` as sorted keys ``i n + j`` with ``i < j``.
+
+    ``within(i, j)``, if given, is a boolean filter applied on the searching
+    thread, so that the candidates it drops never reach the sort.
+    """
     n = np.int64(radii.shape[0])
-    keys = np.minimum(pairs[:, 0], pairs[:, 1]) * n
-    keys += np.maximum(pairs[:, 0], pairs[:, 1])
-    keys.sort()
-    return keys
+
+    def keys(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        if within is not None:
+            keep = within(i, j)
+            i, j = i[keep], j[keep]
+        out = np.minimum(i, j) * n
+        out += np.maximum(i, j)
+        return out
+
+    blocks = _class_blocks(centers, radii, extra, keys, balanced=False)
+    if not blocks:
+        return np.empty(0, dtype=np.int64)
+    out = np.concatenate(blocks).astype(np.int64, copy=False)
+    out.sort()
+    return out
 
 
 #: Candidate pairs per chunk of the exact tests (threads; temporaries in cache).
@@ -197,8 +229,21 @@ def overlapping_pairs(centers: np.ndarray, radii: np.ndarray
     if n < 2:
         empty = np.empty(0)
         return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), empty, empty.copy()
-    keys = _sorted_keys(centers, radii, 0.0)
     columns = [np.ascontiguousarray(centers[:, axis]) for axis in range(3)]
+    slack = 1.0 + 8.0 * np.finfo(float).eps
+
+    def near(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        # The exact test's pre-filter below, applied to the candidates as the
+        # searching threads find them: most of the tree's candidates (cut-off
+        # the classes' largest reach) are not contacts, and this keeps them
+        # out of the sort.
+        squared = np.zeros(i.shape[0])
+        for column in columns:
+            squared += (column[i] - column[j]) ** 2
+        reach = radii[i] + radii[j]
+        return squared <= reach * reach * slack
+
+    keys = _sorted_keys(centers, radii, 0.0, within=near)
     pieces: dict[int, tuple[np.ndarray, ...]] = {}
 
     def exact(start: int, stop: int) -> None:
@@ -210,8 +255,8 @@ def overlapping_pairs(centers: np.ndarray, radii: np.ndarray
         for column in columns:
             squared += (column[i] - column[j]) ** 2
         reach = radii[i] + radii[j]
-        near = squared <= reach * reach * (1.0 + 8.0 * np.finfo(float).eps)
-        i, j, squared, reach = i[near], j[near], squared[near], reach[near]
+        close = squared <= reach * reach * slack
+        i, j, squared, reach = i[close], j[close], squared[close], reach[close]
         distances = np.sqrt(squared)
         overlaps = reach - distances
         keep = overlaps > 0
