@@ -288,7 +288,10 @@ def test_broken_pipe_ends_quietly():
     env = dict(os.environ, PYTHONPATH=ROOT)
     with subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
                           stderr=subprocess.PIPE, env=env) as process:
-        process.stdout.read(20)
+        # The reader goes away before refdem writes anything (refdem ... | true): every
+        # write then fails.  (Reading a few bytes first, as `head -c` would, was a race:
+        # the whole output fits the pipe, and a busy machine let refdem finish writing
+        # before the reader closed.)
         process.stdout.close()
         status = process.wait(timeout=300)
         err = process.stderr.read().decode()
