@@ -70,7 +70,7 @@ def _slab_blocks(points: np.ndarray, cut: float, labels: np.ndarray, emit: Emit
     both ends and runs on the thread that found them.
     """
     threads = num_threads()
-    if threads == 1 or points.shape[0] < 1 << 16:
+    if threads == 1 or points.shape[0] < 1 << 13:
         found = cKDTree(points, balanced_tree=False, compact_nodes=False).query_pairs(
             cut, output_type="ndarray")
         return [emit(labels[found[:, 0]], labels[found[:, 1]])] if found.size else []

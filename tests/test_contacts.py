@@ -20,8 +20,8 @@ def plain_contacts(centers, radii):
 
 
 def _packing(grid_x: bool, seed: int):
-    # 90k spheres, two size classes, the larger with > 2^16 members (the
-    # threaded slab search); grid_x puts every x on one of 40 values, so that
+    # 90k spheres in three size classes, two with > 2^13 members (the threaded
+    # slab search) and one with fewer (one tree); grid_x puts every x on one of 40 values, so that
     # the slab boundaries fall inside runs of equal x.
     rng = np.random.default_rng(seed)
     n = 90_000
