@@ -30,7 +30,7 @@ SECTIONS = (
     ("bench_aggregation", "Aggregation-CG against Jacobi-CG (solver=\"aggregation\")",
      "`bench/bench_aggregation.py`: on the same networks, alternating in one fresh process "
      "per size, Jacobi-CG against CG preconditioned by refdem's unsmoothed-aggregation "
-     "V-cycle (`refdem.aggregation`, what `solver=\"auto\"` runs from 50,000 unknowns on): "
+     "V-cycle (`refdem.aggregation`, what `solver=\"auto\"` runs from 10,000 unknowns on since 2026-12-24, from 50,000 before): "
      "iterations against N, the V-cycle set-up, the error against a tight AMG-CG solve, "
      "and the sweep that chose the damping and the coarse-correction scale."),
     ("bench_aggregation_baseline", "Aggregation in solver=\"auto\" against main before it, "

@@ -44,7 +44,7 @@ from .parallel import row_block_matvec
 __all__ = ["AggregationCycle", "COARSEST", "CORRECTION_SCALE", "DAMPING"]
 
 #: Levels are coarsened until at most this many unknowns remain (dense Cholesky) [-].
-COARSEST = 1_000
+COARSEST = 400
 #: Jacobi damping omega before the Gershgorin safeguard [-] (docs/performance.md).
 DAMPING = 0.8
 #: Scale alpha of the coarse correction at every level [-] (docs/performance.md).

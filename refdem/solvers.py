@@ -53,7 +53,7 @@ EPS = float(np.finfo(float).eps)
 #: Iteration budget of the first (Jacobi-CG) stage of ``solver="auto"``.
 AUTO_CG_BUDGET = 3_000
 #: From this many unknowns on, ``solver="auto"`` starts with "aggregation", not "cg".
-AUTO_AGGREGATION_LIMIT = 50_000
+AUTO_AGGREGATION_LIMIT = 10_000
 #: Iteration budget of the first ("aggregation") stage of ``solver="auto"``.
 AUTO_AGGREGATION_BUDGET = 500
 
