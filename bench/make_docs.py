@@ -30,9 +30,20 @@ SECTIONS = (
     ("bench_aggregation", "Aggregation-CG against Jacobi-CG (solver=\"aggregation\")",
      "`bench/bench_aggregation.py`: on the same networks, alternating in one fresh process "
      "per size, Jacobi-CG against CG preconditioned by refdem's unsmoothed-aggregation "
-     "V-cycle (`refdem.aggregation`, what `solver=\"auto\"` runs from 10,000 unknowns on since 2026-12-24, from 50,000 before): "
+     "V-cycle (`refdem.aggregation`, what `solver=\"auto\"` runs from 10,000 unknowns on "
+     "since 2026-12-24, from 50,000 before): "
      "iterations against N, the V-cycle set-up, the error against a tight AMG-CG solve, "
      "and the sweep that chose the damping and the coarse-correction scale."),
+    ("bench_auto_limits", "Where solver=\"auto\" takes aggregation-CG, and the coarsest level",
+     "`bench/bench_auto_limits.py`: Jacobi-CG against aggregation-CG with three sizes of the "
+     "dense coarsest level (`refdem.aggregation.COARSEST`), whole calls on prepared scenes "
+     "from 6,000 to 2x10^5 particles, alternating in one fresh process per size. It chose "
+     "`AUTO_AGGREGATION_LIMIT` = 10,000 unknowns (aggregation-CG is faster from there on; "
+     "below, Jacobi-CG) and `COARSEST` = 400 (1,000 made the cycle's dense solve dominate "
+     "at 10^4 particles, 1.8x Jacobi-CG; 200 costs iterations at 5x10^4), with a poor last "
+     "coarsening (by less than `MIN_COARSENING` = 4 at <= `DENSE_LIMIT` = 2,000 unknowns) "
+     "solved densely instead: 400 alone added a 500 -> 262 level at 10^6 particles and "
+     "34 instead of 25 iterations."),
     ("bench_aggregation_baseline", "Aggregation in solver=\"auto\" against main before it, "
      "in the same run",
      "`bench/bench_baseline.py --base bed7c55 --name bench_aggregation_baseline`: the "

@@ -4,8 +4,9 @@ Each level groups its unknowns into aggregates (pyamg's standard aggregation
 on the matrix graph: a node and its neighbours, about 10 nodes at a
 coordination of 6), takes the piecewise-constant prolongation ``P`` (one 1 per
 row, the node's aggregate) and the Galerkin operator ``A_c = P^T A P``, until
-at most :data:`COARSEST` unknowns remain, which a dense Cholesky factor
-solves.  Unlike smoothed aggregation (``solver="amg"``) nothing is smoothed
+at most :data:`COARSEST` unknowns remain, or until a level of at most
+:data:`DENSE_LIMIT` unknowns would shrink by less than :data:`MIN_COARSENING`;
+a dense Cholesky factor solves that last level.  Unlike smoothed aggregation (``solver="amg"``) nothing is smoothed
 or filtered, so the set-up is a relabelling of the matrix's columns and one
 sum of duplicates per level (0.5 s at 10^6 particles against 4.8 s).
 
@@ -41,10 +42,17 @@ import scipy.sparse as sp
 
 from .parallel import row_block_matvec
 
-__all__ = ["AggregationCycle", "COARSEST", "CORRECTION_SCALE", "DAMPING"]
+__all__ = ["AggregationCycle", "COARSEST", "CORRECTION_SCALE", "DAMPING", "DENSE_LIMIT",
+           "MIN_COARSENING"]
 
 #: Levels are coarsened until at most this many unknowns remain (dense Cholesky) [-].
 COARSEST = 400
+#: A level of at most :data:`DENSE_LIMIT` unknowns whose aggregation would not shrink it
+#: by this factor is solved densely instead: a poor last coarsening (500 -> 262 at 10^6
+#: particles) costs more iterations (25 -> 34) than its dense solve saves [-].
+MIN_COARSENING = 4.0
+#: Largest level solved densely because its coarsening is poor [-].
+DENSE_LIMIT = 2_000
 #: Jacobi damping omega before the Gershgorin safeguard [-] (docs/performance.md).
 DAMPING = 0.8
 #: Scale alpha of the coarse correction at every level [-] (docs/performance.md).
@@ -145,6 +153,8 @@ class AggregationCycle:
             labels, count = aggregates(current)
             if count >= current.shape[0]:
                 break  # nothing aggregates (no off-diagonal entries)
+            if current.shape[0] <= DENSE_LIMIT and count * MIN_COARSENING > current.shape[0]:
+                break  # a poor last coarsening: solve this level densely
             diagonal = current.diagonal()
             times_p, coarse = galerkin(current, labels, count)
             self.levels.append(_Level(current, _damping(current, diagonal) / diagonal,

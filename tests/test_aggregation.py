@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 from numpy.testing import assert_allclose
+from scipy.sparse.linalg import LinearOperator, cg
 
 import refdem
 import refdem.aggregation as aggregation
@@ -210,3 +211,42 @@ def test_aggregation_on_tiny_systems_matches_the_closed_form(free):
     assert result.current == pytest.approx(1.0 / (free + 1), rel=1e-12)
     cycle = AggregationCycle(sp.csr_matrix((free, free)) + sp.eye(free, format="csr"))
     assert_allclose(cycle(np.ones(free)), np.ones(free), rtol=1e-12)
+
+
+def _chain(n: int) -> sp.csr_matrix:
+    """K_uu of a chain of n unit branches between two electrodes (tridiagonal 2, -1)."""
+    return sp.diags([-np.ones(n - 1), 2.0 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1], format="csr")
+
+
+@pytest.mark.parametrize("n", [1_500, 5_000, 40_000])
+def test_a_poor_last_coarsening_is_solved_densely(n):
+    # pyamg's standard aggregation groups a chain by threes: a factor < MIN_COARSENING.
+    # The rule: never coarsen a level of <= COARSEST unknowns; coarsen a larger one
+    # unless it has <= DENSE_LIMIT unknowns and its aggregation would shrink it by less
+    # than MIN_COARSENING.  The sizes below follow from the rule and the aggregates alone.
+    matrix = _chain(n)
+    expected = [n]
+    current = matrix
+    while current.shape[0] > aggregation.COARSEST:
+        labels, count = aggregates(current)
+        if (current.shape[0] <= aggregation.DENSE_LIMIT
+                and count * aggregation.MIN_COARSENING > current.shape[0]):
+            break
+        current = galerkin(current, labels, count)[1]
+        expected.append(current.shape[0])
+    cycle = AggregationCycle(matrix)
+    assert cycle.sizes == expected
+    assert cycle.sizes[-1] <= aggregation.DENSE_LIMIT
+    if n == 1_500:
+        assert cycle.sizes == [1_500]  # dense at once: 1500 -> 500 is a poor coarsening
+    # every level solved by aggregation shrank by MIN_COARSENING, or was above DENSE_LIMIT
+    for fine, coarse in zip(cycle.sizes[:-1], cycle.sizes[1:], strict=True):
+        assert fine > aggregation.DENSE_LIMIT or coarse * aggregation.MIN_COARSENING <= fine
+    # and the cycle still preconditions: CG on the chain converges to the direct solution
+    rhs = np.zeros(n)
+    rhs[-1] = 1.0
+    exact = np.arange(1, n + 1) / (n + 1)  # linear potential along the chain
+    x, info = cg(matrix, rhs, M=LinearOperator((n, n), matvec=cycle),
+                           rtol=1e-12, maxiter=2000)
+    assert info == 0
+    assert_allclose(x, exact, rtol=1e-8)
