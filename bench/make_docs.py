@@ -56,6 +56,13 @@ SECTIONS = (
      "with `refdem.reduction`'s pruning by boolean gathers (0.24 against 0.73 s for "
      "`reduce_network` at 10^6, same result) against the landed code of 2026-12-23, "
      "alternating fresh processes."),
+    ("bench_stop17_baseline", "The threaded cycle and contact search against the landed "
+     "code, in the same run",
+     "`bench/bench_baseline.py --base 1b80e76 --name bench_stop17_baseline`: the pipeline "
+     "with the aggregation cycle's products on both cores, the x-ordered threaded contact "
+     "search with its pre-filter, aggregation-CG from 10,000 unknowns and the lazy "
+     "`refdem.continuum` imports, against the landed code of 2026-12-24 00:31, alternating "
+     "fresh processes."),
     ("bench_check_cost", "What checking every solution costs (issue 10), in the same run",
      "`bench/bench_baseline.py --base e23990e --name bench_check_cost`: the pipeline with "
      "issue 10's solution check and contraction (`refdem.check`, `refdem.contraction`; "
@@ -153,6 +160,16 @@ current forms took condense's boundary branches, `bench_prune_baseline` and
 `bench_peer` were rerun on that final code (23:56-00:05; the calibration
 mat-vec moved from 1.39 to 0.69 ms during the baseline run): the tables of
 those two are from the rerun.
+
+The runs of 2026-12-24 01:06-01:45 UTC (one benchmark at a time on the idle
+machine, load averages 0.5-1.2, calibration mat-vec 0.60-0.72 ms) are
+`bench_auto_limits`, `bench_pipeline`, `bench_baseline --base 1b80e76 --name
+bench_stop17_baseline` and `bench_peer`, all on one frozen copy of the final
+code (threaded aggregation cycle, x-ordered threaded contact search,
+aggregation-CG from 10,000 unknowns, lazy `refdem.continuum`).  The other
+tables are from the runs above; `bench_exact`'s ratio is against the paper's
+network as it was then (that network's solve is faster now, so the ratio
+would be larger).
 """
 
 
@@ -160,27 +177,36 @@ ROUTES = """\
 ## What runs where (issue 11)
 
 - **Threads.** The neck rule (cache-sized chunks), the exact contact tests, the
-  single-class pair search (x slabs) and the Jacobi-CG mat-vec (row blocks) run
-  on every core (`refdem.parallel`; `REFDEM_NUM_THREADS=1` turns it off). Each
-  chunked result is the same bit for bit for any thread count. BLAS stays pinned
-  to one thread in the solvers. The kernels release the GIL (a spinning Python
-  thread kept its rate during CSR mat-vecs, numpy ufuncs and k-d tree queries),
-  but no run of issue 11 could show a gain: the second core was always taken by
-  other sessions' jobs, and process CPU time never exceeded wall time, not even
-  for two threads of `np.sqrt` (2 threads: 0.256 s wall and CPU, 1 thread:
-  0.124 s). On a loaded machine the threads cost ~20 % more CPU in the neck
-  stage (0.75 -> 0.90 s at 3.7M contacts); `REFDEM_NUM_THREADS=1` avoids it.
+  pair search of every size class with more than 2^13 spheres (x-ordered runs,
+  with the contact pre-filter on the searching thread, so that only near pairs
+  are sorted) and the CG mat-vecs (row blocks) run on every core
+  (`refdem.parallel`; `REFDEM_NUM_THREADS=1` turns it off). Each chunked result
+  is the same bit for bit for any thread count. BLAS stays pinned to one thread
+  in the solvers. The kernels release the GIL (CSR mat-vecs, numpy ufuncs, k-d
+  tree queries). On 2026-12-16 no run could show a gain (the second core was
+  always taken by other sessions' jobs); on the idle machine of 2026-12-24 the
+  10^6 pipeline used 7.6 s of CPU in 5.5 s of wall time (`bench_pipeline`),
+  and the two x-ordered query trees of the contact search took 0.79 s together
+  against 1.38 s one after the other. On a loaded machine the threads cost
+  ~20 % more CPU in the neck stage (0.75 -> 0.90 s at 3.7M contacts);
+  `REFDEM_NUM_THREADS=1` avoids it.
 - **Stopping rule.** Jacobi-CG, aggregation-CG and AMG-CG stop on the Gauss-Radau
   bound with node theta_min / 2 ([solvers.md](solvers.md)); for Jacobi-CG the
   agreement of the three currents (I_top, -I_bottom, P/dV to rtol) is then what
   sets the iteration count at 10^6.
-- **Preconditioner.** From 50,000 unknowns on `solver="auto"` runs CG with an
-  unsmoothed-aggregation V-cycle (`refdem.aggregation`): its set-up is a
-  relabelling of the matrix plus one sparse product per level (0.35 s at 10^6
-  particles, against 4.8 s for pyamg's smoothed aggregation), and it needs 18-25
-  iterations from 10^5 to 10^6 particles where Jacobi-CG needs 186-308; the
-  cycle is symmetric positive definite by construction (tests/test_aggregation.py),
-  so the stopping rule's error bound holds as for the other methods.
+- **Preconditioner.** From 10,000 unknowns on (50,000 before 2026-12-24)
+  `solver="auto"` runs CG with an unsmoothed-aggregation V-cycle
+  (`refdem.aggregation`): its set-up is a relabelling of the matrix plus one
+  sparse product per level (0.35 s at 10^6 particles, against 4.8 s for
+  pyamg's smoothed aggregation), and it needs 18-25 iterations from 10^5 to
+  10^6 particles where Jacobi-CG needs 186-308; the cycle is symmetric
+  positive definite by construction (tests/test_aggregation.py), so the
+  stopping rule's error bound holds as for the other methods.  Its products
+  with `A` and `A P` run by row blocks on both cores, and the CG shares the
+  finest level's blocks (same sums row by row, so the same iterates to the
+  bit).  The dense coarsest level has at most 400 unknowns, or up to 2,000
+  where one more aggregation would shrink it by less than 4
+  (`bench_auto_limits` below).
 - **Direct solver on a fresh machine.** `scripts/setup.sh` installs Debian's
   OpenBLAS, which takes over `libblas.so.3` under CHOLMOD (factor of the 2x10^5
   system: 21.1 s -> 5.2 s CPU with the reference BLAS replaced; same residual).
@@ -239,7 +265,8 @@ def targets() -> list[str]:
             if n == "1000000":
                 note = _rss(record.get("peak_rss_mb"), 1.5) + "; " + note
             rows.append(_row(label, value, limit, note))
-    for stem in ("bench_baseline", "bench_aggregation_baseline", "bench_prune_baseline"):
+    for stem in ("bench_baseline", "bench_aggregation_baseline", "bench_prune_baseline",
+                 "bench_stop17_baseline"):
         baseline = RESULTS / f"{stem}.json"
         if not baseline.is_file():
             continue
@@ -269,10 +296,18 @@ def targets() -> list[str]:
     peer = RESULTS / "bench_peer.json"
     if peer.is_file():
         data = json.loads(peer.read_text())["sizes"]
-        ratio = data.get("1000000", {}).get("fastest_peer_over_refdem")
+        size = data.get("1000000", {})
+        ratio = size.get("fastest_peer_over_refdem")
         if ratio:
+            note = ""
+            peers = [run for run in size.get("peer", {}).values() if "cpu" in run]
+            if peers and size.get("refdem"):
+                cpu = _median([run["cpu"] for run in size["refdem"]])
+                best = min(peers, key=lambda run: run["wall"])
+                note = (f"wall time; in CPU time (refdem's two threads summed, OpenPNM's one) "
+                        f"{best['cpu'] / cpu:.2f}x")
             rows.append(["OpenPNM's fastest solve alone / refdem end to end, 10^6",
-                         f"{ratio:.2f}x", ">= 3x", "met" if ratio >= 3 else "missed", ""])
+                         f"{ratio:.2f}x", ">= 3x", "met" if ratio >= 3 else "missed", note])
     petsc = RESULTS / "bench_petsc.json"
     if petsc.is_file():
         data = json.loads(petsc.read_text())
