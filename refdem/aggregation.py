@@ -6,9 +6,10 @@ coordination of 6), takes the piecewise-constant prolongation ``P`` (one 1 per
 row, the node's aggregate) and the Galerkin operator ``A_c = P^T A P``, until
 at most :data:`COARSEST` unknowns remain, or until a level of at most
 :data:`DENSE_LIMIT` unknowns would shrink by less than :data:`MIN_COARSENING`;
-a dense Cholesky factor solves that last level.  Unlike smoothed aggregation (``solver="amg"``) nothing is smoothed
-or filtered, so the set-up is a relabelling of the matrix's columns and one
-sum of duplicates per level (0.5 s at 10^6 particles against 4.8 s).
+a dense Cholesky factor solves that last level.  Unlike smoothed
+aggregation (``solver="amg"``) nothing is smoothed or filtered, so the
+set-up is a relabelling of the matrix's columns and one sum of duplicates
+per level (0.5 s at 10^6 particles against 4.8 s).
 
 The cycle on level ``l`` applied to a residual ``r`` is, with damped Jacobi
 ``S = omega D^{-1}`` before and after the coarse correction scaled by
