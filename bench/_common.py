@@ -321,6 +321,12 @@ def run_worker(script: Path, args: Sequence[str], timeout: float | None,
     return result
 
 
+def dispatch(main: Callable[[list[str]], Any], worker: Callable[[list[str]], Any]) -> None:
+    """A script's entry point: ``worker`` in a process :func:`run_worker` started
+    (``--worker`` on the command line), else ``main``; both get ``sys.argv[1:]``."""
+    (worker if "--worker" in sys.argv else main)(sys.argv[1:])
+
+
 def emit(result: dict[str, Any]) -> None:
     """Print a worker's result as one JSON line (read by :func:`run_worker`)."""
     print(json.dumps(result, default=_jsonable), flush=True)

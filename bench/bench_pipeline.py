@@ -339,7 +339,4 @@ def main(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    if "--worker" in sys.argv:
-        worker(sys.argv[1:])
-    else:
-        main(sys.argv[1:])
+    C.dispatch(main, worker)

@@ -24,7 +24,6 @@ Prints Markdown tables and writes ``bench/results/bench_solvers[_quick].json``
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
@@ -526,7 +525,4 @@ def main(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    if "--worker" in sys.argv:
-        worker(sys.argv[1:])
-    else:
-        main(sys.argv[1:])
+    C.dispatch(main, worker)

@@ -27,7 +27,6 @@ import argparse
 import cProfile
 import io
 import pstats
-import sys
 import time
 import tracemalloc
 from pathlib import Path
@@ -218,7 +217,4 @@ def main(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    if "--worker" in sys.argv:
-        worker(sys.argv[1:])
-    else:
-        main(sys.argv[1:])
+    C.dispatch(main, worker)
