@@ -288,6 +288,28 @@ class Box:
 Domain = Cylinder | Box
 
 
+
+def covered_by_spheres(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Which points lie in at least one sphere (``|x - c| <= r``): (k,) bool.
+
+    One tree search per size class of spheres (a factor 2 in radius each), so
+    that the candidate pairs stay few and arrive as arrays.
+    """
+    from scipy.spatial import cKDTree
+
+    covered = np.zeros(points.shape[0], dtype=bool)
+    if points.shape[0] == 0 or radii.size == 0:
+        return covered
+    point_tree = cKDTree(points)
+    classes = np.floor(np.log2(float(np.max(radii)) / radii)).astype(np.int64)
+    for c in np.unique(classes):
+        members = np.flatnonzero(classes == c)
+        class_radii = radii[members]
+        found = point_tree.sparse_distance_matrix(
+            cKDTree(centers[members]), float(np.max(class_radii)), output_type="ndarray")
+        covered[found["i"][found["v"] <= class_radii[found["j"]]]] = True
+    return covered
+
 def _check_axis(axis: int) -> None:
     if isinstance(axis, bool | np.bool_) or axis not in (0, 1, 2):
         raise InputError(f"axis must be 0, 1 or 2, got {axis!r}")
@@ -444,26 +466,13 @@ class Packing:
         porosity, standard_error : float
             The estimate and its binomial standard error [-].
         """
-        from scipy.spatial import cKDTree
-
         samples = _count("samples", samples, 1)
         rng = np.random.default_rng(seed)
         lower, upper = self.domain.bounding_box() if self.domain is not None else self.extent()
         points = lower + (upper - lower) * rng.random((samples, 3))
         if self.domain is not None:
             points = points[self.domain.contains(points)]
-        # One tree search per size class of spheres (a factor 2 in radius each),
-        # so that the candidate pairs stay few and arrive as arrays.
-        covered = np.zeros(points.shape[0], dtype=bool)
-        if points.shape[0]:
-            point_tree = cKDTree(points)
-            classes = np.floor(np.log2(float(np.max(self.radii)) / self.radii)).astype(np.int64)
-            for c in np.unique(classes):
-                members = np.flatnonzero(classes == c)
-                radii = self.radii[members]
-                found = point_tree.sparse_distance_matrix(
-                    cKDTree(self.centers[members]), float(np.max(radii)), output_type="ndarray")
-                covered[found["i"][found["v"] <= radii[found["j"]]]] = True
+        covered = covered_by_spheres(points, self.centers, self.radii)
         fraction = float(np.mean(covered))
         porosity = 1.0 - fraction
         return porosity, float(np.sqrt(fraction * (1.0 - fraction) / points.shape[0]))
