@@ -27,11 +27,18 @@ positive definite on the free unknowns.
 The chain (two opposite necks) fixes the sum of a body's and its ports'
 resistance (two FEM half-particles in series) but not how it is split
 between them; beta sets the split (a body ``beta kappa V``, the ports the
-rest of the chain's resistance).  It was fitted on single-particle cells
-with several necks (simple-cubic, BCC and FCC lattice cells, where this
-model and the mean field coincide) against the continuum, and validated on
-random packings that played no part in the fit (docs/continuum.md, "The
-exact multicontact model").
+rest of the chain's resistance).  It was fitted on the four snapshot boxes
+(both solids: the union of the spheres, and the union with constant-volume
+fills) against the continuum, and validated on random packings that played
+no part in the fit (docs/continuum.md, "The exact multicontact model"); the
+lattice cells alone would give 1.5, which the random packings do not
+support.
+
+A neck fill overlaps other spheres and fills in a dense packing; the bodies
+count only the share of the fills' volume that is new solid
+(:attr:`refdem.Scene.fill_return`, a Monte Carlo estimate for the whole
+scene), and the ports keep the isolated pair's whole fill (the FEM
+configuration of their half-particle law).
 
 Cost: 4 unknowns per particle and 16 matrix entries per contact end pair
 (about 16x the star network's entries); solved by a sparse Cholesky
@@ -63,11 +70,12 @@ from .solvers import ElectrodeForms, _pcg, has_cholmod
 __all__ = ["AUTO_DIRECT_LIMIT", "BODY_STIFFNESS", "ExactResult", "SOLVERS", "solve",
            "effective_conductivity"]
 
-#: beta: the body stiffness ``beta kappa V_i`` of the exact model [-], fitted on the 11
-#: lattice cells (simple cubic r/s 0.52-0.7, BCC 0.44-0.48, FCC 0.37-0.44) against the
-#: continuum (``calibration`` in scripts/continuum_comparison.py, its grid and rms in
-#: docs/multicontact_calibration.json; docs/continuum.md).
-BODY_STIFFNESS = 1.3
+#: beta: the body stiffness ``beta kappa V_i`` of the exact model [-], fitted on the four
+#: snapshot boxes (the union of the spheres and the union plus constant-volume fills)
+#: against the continuum extrapolated to zero voxel size (``calibration`` in
+#: scripts/continuum_comparison.py, its grid and rms in docs/multicontact_calibration.json;
+#: validated on the held-out packings, docs/continuum.md).
+BODY_STIFFNESS = 1.25
 
 #: The methods of :func:`solve` [-].
 SOLVERS = ("auto", "direct", "cg")
@@ -123,6 +131,9 @@ class ExactResult(PorosityBounds):
     error_estimate : float
         For "cg", the stopping rule's bound on the relative error of the
         current; nan for "direct" [-].
+    fill_fraction : float
+        The share of the neck fills' volume the bodies count
+        (:attr:`refdem.Scene.fill_return`; 1 without fills) [-].
 
     Notes
     -----
@@ -151,6 +162,7 @@ class ExactResult(PorosityBounds):
     solver: str = "direct"
     iterations: int = 1
     error_estimate: float = float("nan")
+    fill_fraction: float = 1.0
 
     BOUND_LABEL = "kappa_eff (exact multicontact model)"
 
@@ -185,7 +197,8 @@ class ExactResult(PorosityBounds):
                  "value_interior": self.value_interior,
                  "interior_window": list(self.interior_window), "current": self.current,
                  "voltage": self.voltage, "conductivity": self.conductivity,
-                 "body_stiffness": self.body_stiffness, "solver": self.solver,
+                 "body_stiffness": self.body_stiffness, "fill_fraction": self.fill_fraction,
+                 "solver": self.solver,
                  "iterations": self.iterations, "error_estimate": self.error_estimate,
                  "unknowns": self.unknowns, "nonzeros": self.nonzeros, "check": dict(self.check),
                  "seconds": self.seconds}
@@ -204,7 +217,8 @@ class ExactResult(PorosityBounds):
             f"effective conductivity  {s['value']:.6e} S/m  ({s['relative']:.4%} of bulk); "
             f"interior estimator {s['value_interior']:.6e} S/m",
             f"model                   exact multicontact (body stiffness beta "
-            f"{s['body_stiffness']:g}; refdem.multicontact_exact)",
+            f"{s['body_stiffness']:g}, fills counted {s['fill_fraction']:.3f}; "
+            f"refdem.multicontact_exact)",
             f"current                 {s['current']:.6e} A at {s['voltage']:.6e} V",
         ]
         if "neck" in s:
@@ -347,7 +361,8 @@ def _assemble(scene: Scene, *, kappa: float, grain_boundary: GrainBoundary | Non
     contacts = scene.reduction.branches
     pairs = scene.contacts.pairs
     geo = multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]], p.radii,
-                                scene.necks.neck_radii, body_stiffness=body_stiffness)
+                                scene.necks.neck_radii, body_stiffness=body_stiffness,
+                                fill_fraction=scene.fill_return[0])
     geo = dataclasses.replace(geo, pairs=pairs[contacts], distances=geo.distances[contacts],
                               normals=geo.normals[contacts], arms=geo.arms[contacts],
                               ports=geo.ports[contacts], neck_radii=geo.neck_radii[contacts])
@@ -503,7 +518,8 @@ def solve(scene: Scene, *, conductivity: float, voltage: float = 1.0,
                        fields=fields, contact_currents=branch, body_stiffness=float(body_stiffness),
                        check=check, unknowns=unknowns, nonzeros=int(padded.nnz),
                        seconds=time.perf_counter() - start, conductivity=kappa, scene=scene,
-                       solver=method, iterations=int(iterations), error_estimate=estimate)
+                       solver=method, iterations=int(iterations), error_estimate=estimate,
+                       fill_fraction=float(scene.fill_return[0]))
 
 
 def effective_conductivity(packing: Packing, *, conductivity: float,

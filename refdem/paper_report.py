@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from . import multicontact_exact
 from .effective import POROSITY_SAMPLES, bound_warnings, porosity_bounds
 from .experiment import BULK_CONDUCTIVITY
 from .paper import (
@@ -303,7 +304,10 @@ def _models_section(data: dict[str, Any]) -> list[str]:
            "one half-particle per neck, eliminated by its mean-field response (a star "
            "network); the exact multicontact model (refdem.multicontact_exact, "
            "particle_law='multicontact-exact') solves the same bodies with every body's field "
-           "an unknown (one constant, the body stiffness 1.3, fitted on lattice cells).", ""]
+           "an unknown (one constant, the body stiffness "
+           f"{multicontact_exact.BODY_STIFFNESS:g}, fitted on the continuum of the snapshots' "
+           "central boxes; its bodies count the share of the neck fills that is new solid).",
+           ""]
     header = ["sample", "experiment"]
     for m in models:
         header += [f"{m['particle_law']}: no gb", f"{m['particle_law']}: with gb",
@@ -388,17 +392,13 @@ def _continuum_ranges(law: str) -> str:
                   if r.get(solid) is not None and f"{label}, {neck} neck" in r.get(networks, {})]
         return f"{min(ratios):+.0f} to {max(ratios):+.0f} %" if ratios else "not compared"
 
-    narrow = [r for r in rows if r["family"] == "held-out narrow"]
-    others = [r for r in rows if r["family"] != "held-out narrow"]
     return ("Measured against the continuum of the same solid on the random packings "
             f"(docs/continuum.md), the model is {span(rows, 'continuum_union', 'networks', 'geometric')} "
-            "off on the union of the spheres, but "
-            f"{span(others, 'continuum_fills', 'fill_networks', 'constant-volume')} "
-            f"({span(narrow, 'continuum_fills', 'fill_networks', 'constant-volume')} on the narrow "
-            "size distribution) on the union plus the constant-volume fills, the neck rule of "
-            "this study; the fills lower the solid's porosity below the union's (they return "
-            "part of the overlap lenses), which raises the true bound, but not by enough for "
-            "every sample. ")
+            "off on the union of the spheres and "
+            f"{span(rows, 'continuum_fills', 'fill_networks', 'constant-volume')} on the union "
+            "plus the constant-volume fills (without the correction). The fills lower the "
+            "solid's porosity below the union's (they return part of the overlap lenses), which "
+            "raises the true bound above the one shown. ")
 
 
 def _model_plausibility(data: dict[str, Any]) -> list[str]:
@@ -422,9 +422,10 @@ def _model_plausibility(data: dict[str, Any]) -> list[str]:
                 "for sample(s) " + ", ".join(
                     f"{s['sample']} ({s['kappa_no_gb'] / s['hashin_shtrikman_upper']:.2f} x)"
                     for s in above)
-                + f"; {generous}: physically impossible for the solid this study models. "
-                + _continuum_ranges(model["particle_law"]) + "The model is "
-                "validated on geometric necks, not on constant-volume ones.", ""]
+                + f"; {generous}: impossible for an isotropic porous body of that porosity. "
+                + _continuum_ranges(model["particle_law"]) + "This study's necks also carry "
+                "the paper's correction, which no continuum comparison covers: on them the "
+                "model is not validated.", ""]
     return out
 
 

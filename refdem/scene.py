@@ -115,6 +115,18 @@ class Scene:
                                      - self.packing.centers[pairs[:, 0]], self.packing.radii,
                                      self.necks.neck_radii)
 
+    @functools.cached_property
+    def fill_return(self) -> tuple[float, float]:
+        """The share of the neck fills' volume that is new solid, and its standard error [-].
+
+        :func:`refdem.multicontact.fill_return` on this scene's contacts and necks
+        (Monte Carlo, :data:`refdem.multicontact.FILL_SAMPLES` points, seed 0;
+        computed on first use, then reused); (1, 0) when no neck has a fill.  The
+        exact multicontact model's bodies count this share of their fills.
+        """
+        return multicontact.fill_return(self.packing.centers, self.packing.radii,
+                                        self.contacts.pairs, self.necks.neck_radii)
+
     def network(self, *, conductivity: float, particle_law: str | ParticleLaw = "hemisphere",
                 grain_boundary: GrainBoundary | None = None) -> Network:
         """The resistor network of every contact for these conductivity laws.

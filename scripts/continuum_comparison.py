@@ -19,10 +19,13 @@ taper; A the packing's cross-section):
   distributions.
 
 Continuum values are cached in docs/continuum_comparison.json (key: case,
-neck, voxel), so a rerun only computes what is missing; the reported value
-is the finest voxel's, its uncertainty the spread of the three finest levels
-(voxel sequences of spheres converge at about first order with an
-oscillating part, docs/continuum.md).  Network solves are direct (exact).
+neck, voxel), so a rerun only computes what is missing.  The reference is
+the first-order extrapolation to zero voxel size (:func:`reference`: a
+least-squares line in h through the three finest levels; voxel sequences of
+spheres converge at about first order with an oscillating part, and those of
+neck fills rise steadily, 1-3 % from 0.33 to 0.2 um, docs/continuum.md), its
+uncertainty the extrapolation's size plus the line's largest residual.
+Network solves are direct (exact).
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ sys.path.insert(0, str(ROOT))
 
 import refdem  # noqa: E402
 from refdem import multicontact, multicontact_exact  # noqa: E402
+from refdem.continuum.image import voxelize  # noqa: E402
 from refdem.continuum.interior import (  # noqa: E402
     default_window,
     interior_conductivity,
@@ -49,9 +53,28 @@ from refdem.tables import markdown_table  # noqa: E402
 
 CACHE = ROOT / "docs" / "continuum_comparison.json"
 SNAPSHOT_VOXELS = (0.5e-6, 0.4e-6, 0.33e-6, 0.25e-6)
-LATTICE_VOXELS = tuple(10e-6 / k for k in (32, 48, 64, 80))
+LATTICE_VOXELS = tuple(10e-6 / k for k in (32, 48, 64, 80, 128, 160))
 HELDOUT_VOXELS = (0.5e-6, 0.4e-6, 0.33e-6)
+#: the fills' sequences still rise at the finest level above: one finer level for them
+FILL_VOXEL = 0.2e-6
 QUICK_VOXELS = (1.0e-6, 0.8e-6, 0.67e-6)
+#: lattice cells whose solid is denser than this (porosity below it) are nearly bulk
+#: solid, no packing of particles: shown, not used to calibrate [-]
+CALIBRATION_POROSITY = 0.05
+
+
+def reference(values):
+    """(extrapolated value, uncertainty, finest value) of ``{voxel: value}``.
+
+    A least-squares line ``v = v0 + C h`` through the three finest levels; the
+    uncertainty is ``|v0 - v_finest|`` plus the line's largest residual (so an
+    oscillating sequence is not credited with a precision it lacks).
+    """
+    h = np.array(sorted(values)[:3])
+    v = np.array([values[x] for x in h])
+    slope, v0 = np.polyfit(h, v, 1)
+    residual = float(np.max(np.abs(v - (v0 + slope * h))))
+    return float(v0), abs(float(v0) - float(v[0])) + residual, float(v[0])
 
 
 class Case:
@@ -67,7 +90,7 @@ class Case:
         return default_window(*self.packing.bounds(2))
 
     def continuum(self, voxels, cache, *, neck=None):
-        """Continuum kappa/kappa_bulk at the finest voxel and the spread of the three finest."""
+        """Continuum kappa/kappa_bulk: (extrapolated, uncertainty, finest) of :func:`reference`."""
         values = {}
         for h in voxels:
             key = f"{self.name}|neck={neck}|h={h:.4g}"
@@ -81,21 +104,25 @@ class Case:
                 print(f"  continuum {key}: {cache[key]:.5f} ({time.perf_counter() - start:.0f} s)",
                       flush=True)
             values[h] = cache[key]
-        finest = [values[h] for h in sorted(values)[:3]]
-        return values[min(values)], float(np.ptp(finest))
+        return reference(values)
 
-    def network(self, model):
-        """The network's kappa/kappa_bulk by the same estimator for a (neck rule, law) model."""
+    def network(self, model, body_stiffness=None):
+        """The network's kappa/kappa_bulk by the same estimator for a (neck rule, law) model.
+
+        ``body_stiffness``: beta of the exact model (default its calibrated value).
+        """
         p = self.packing
         neck, law = model
+        beta = multicontact_exact.BODY_STIFFNESS if body_stiffness is None else body_stiffness
         scene = refdem.prepare(p, neck=neck, correction=False)
         if law == "multicontact-exact" and self.lattice is None:
-            return multicontact_exact.solve(scene, conductivity=1.0).value_interior * (
+            return multicontact_exact.solve(scene, conductivity=1.0,
+                                            body_stiffness=beta).value_interior * (
                 scene.area / p.cross_section(2))
         if law == "multicontact-exact":
             # on a cubic lattice every particle is alike and A_i isotropic: the exact
             # elimination of the bodies is the mean field (tests/test_multicontact_exact.py)
-            return self.lattice_value(scene, multicontact_exact.BODY_STIFFNESS)
+            return self.lattice_value(scene, beta)
         network = scene.network(conductivity=1.0, particle_law=law)
         if self.lattice is not None:
             # the infinite lattice: every contact of an interior particle is alike, and
@@ -115,15 +142,23 @@ class Case:
 
 
     def lattice_value(self, scene, body_stiffness):
-        """The lattice's kappa from the multicontact star network with body stiffness beta."""
+        """The lattice's kappa from the multicontact star network with body stiffness beta.
+
+        The bodies count the share of their fills that the interior particle's fills
+        return (:func:`refdem.multicontact.fill_return` drawn from its contacts only,
+        the lattice's edges having fewer neighbours), as the exact model does.
+        """
         p = self.packing
         pairs = scene.contacts.pairs
-        geo = multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]],
-                                    p.radii, scene.necks.neck_radii, body_stiffness=body_stiffness)
-        k = multicontact.conductances(geo, conductivity=1.0)
         middle = np.argmin(np.sum((p.centers - p.centers.mean(axis=0)) ** 2, axis=1))
-        touch = np.flatnonzero((pairs == middle).any(axis=1))
-        return _LATTICE_FACTOR[self.family] * float(np.median(k[touch])) / self.lattice
+        near = (pairs == middle).any(axis=1)
+        fill, _ = multicontact.fill_return(p.centers, p.radii, pairs, scene.necks.neck_radii,
+                                           among=near)
+        geo = multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]],
+                                    p.radii, scene.necks.neck_radii, body_stiffness=body_stiffness,
+                                    fill_fraction=fill)
+        k = multicontact.conductances(geo, conductivity=1.0)
+        return _LATTICE_FACTOR[self.family] * float(np.median(k[np.flatnonzero(near)])) / self.lattice
 
 
 #: (neck rule, particle law) of each network model, and the continuum solid it compares with.
@@ -144,26 +179,68 @@ FILL_MODELS = {
 CALIBRATION_GRID = tuple(round(1.0 + 0.05 * k, 2) for k in range(13))
 
 
-def calibration(cache):
-    """Fit beta on the lattice cells: the rms of log(network / continuum) over the grid.
+def _solid_porosity(case, neck):
+    """Porosity of a lattice cell's solid (voxel image at s/64) [-]."""
+    image = voxelize(case.packing.with_domain(case.region), voxel=SPACING / 64, box=case.region,
+                     neck=neck, correction=False)
+    return image.porosity
 
-    Only the lattices enter (single particles with 6, 8 or 12 necks, where the exact
-    elimination and the mean field coincide); the random packings are the validation.
-    Returns (table rows, the best beta on the grid, per-cell ratios at the best beta).
-    """
-    cells = [(case, net) for case, net in lattice_cases()]
-    continuum = {case.name: case.continuum(LATTICE_VOXELS, cache)[0] for case, _ in cells}
-    ratios = {}
-    for case, net in cells:
-        scene = refdem.prepare(net.packing, neck="geometric", correction=False)
-        ratios[case.name] = [net.lattice_value(scene, beta) / continuum[case.name]
-                             for beta in CALIBRATION_GRID]
+
+def _fit(ratios):
+    """(table rows, best beta on the grid, per-case ratio at it) of ``{case: [ratio per beta]}``."""
     rms = [float(np.sqrt(np.mean([np.log(r[k]) ** 2 for r in ratios.values()])))
            for k in range(len(CALIBRATION_GRID))]
     best = int(np.argmin(rms))
     rows = [[f"{beta:.2f}", f"{e:.4f}", f"{max(abs(np.log(r[k])) for r in ratios.values()):.3f}"]
             for k, (beta, e) in enumerate(zip(CALIBRATION_GRID, rms, strict=True))]
     return rows, CALIBRATION_GRID[best], {name: r[best] for name, r in ratios.items()}
+
+
+#: the two solids of every random case: (neck rule of the network, neck of the continuum)
+SOLIDS = (("geometric", None), ("constant_volume", "constant_volume"))
+
+
+def _voxels(case, neck):
+    """The continuum levels of a snapshot box or held-out packing for a solid."""
+    voxels = SNAPSHOT_VOXELS if case.family == "snapshot box" else HELDOUT_VOXELS
+    return voxels + ((FILL_VOXEL,) if neck else ())
+
+
+def calibration(cache):
+    """Fit beta on the four snapshot boxes: the rms of log(network / continuum) over the grid.
+
+    Both solids of each box enter (the union with geometric necks, union plus
+    constant-volume fills), the exact model solved directly at every beta; the held-out
+    packings are the validation (and the lattice cells a further check).
+    Returns (table rows, the best beta on the grid, per-case ratios at the best beta).
+    """
+    ratios = {}
+    for case in snapshot_cases():
+        for rule, neck in SOLIDS:
+            continuum = case.continuum(_voxels(case, neck), cache, neck=neck)[0]
+            ratios[f"{case.name} {rule}"] = [
+                case.network((rule, "multicontact-exact"), beta) / continuum
+                for beta in CALIBRATION_GRID]
+    return _fit(ratios)
+
+
+def lattice_fit(cache):
+    """What the lattice cells alone would give for beta (shown, not used).
+
+    The cells with both solids whose porosity is at least :data:`CALIBRATION_POROSITY`
+    (single particles with 6, 8 or 12 necks, where the exact elimination and the mean
+    field coincide).
+    """
+    ratios = {}
+    for case, net in lattice_cases():
+        for rule, neck in SOLIDS:
+            if _solid_porosity(case, neck) < CALIBRATION_POROSITY:
+                continue
+            continuum = case.continuum(LATTICE_VOXELS, cache, neck=neck)[0]
+            scene = refdem.prepare(net.packing, neck=rule, correction=False)
+            ratios[f"{case.name} {rule}"] = [net.lattice_value(scene, beta) / continuum
+                                             for beta in CALIBRATION_GRID]
+    return _fit(ratios)
 
 
 def snapshot_cases():
@@ -189,7 +266,7 @@ SPACING = 10e-6
 
 
 def lattice_cases():
-    """(continuum case: one cell column, its faces mirror planes; network case: 5 x 5 x 9 cells).
+    """(continuum case: a quarter cell column, its faces mirror planes; network: 5 x 5 x 9 cells).
 
     The network's interior particle and all its neighbours have complete neighbourhoods
     in 5 x 5 x 9 cells, so its contacts are those of the infinite lattice.
@@ -198,11 +275,18 @@ def lattice_cases():
     for kind, ratios in (("simple_cubic", (0.52, 0.56, 0.6, 0.65, 0.7)),
                          ("bcc", (0.44, 0.46, 0.48)), ("fcc", (0.37, 0.40, 0.44))):
         for ratio in ratios:
-            column = getattr(refdem.gallery, kind)((1, 1, 8), spacing=SPACING,
-                                                   radius=ratio * SPACING).packing
+            # the continuum: a quarter of the cell column, 8 cells high (its faces are
+            # mirror planes of the lattice, the half-cell planes included), with the
+            # neighbours across them present so that their necks' fills reach in
+            block = getattr(refdem.gallery, kind)((3, 3, 8), spacing=SPACING,
+                                                  radius=ratio * SPACING).packing
+            lower = np.array([0.0, 0.0, 0.0]) + (0.5 * SPACING if kind == "simple_cubic" else 0.0)
+            lower[2] = 0.0
+            region = refdem.Box(lower, lower + [0.5 * SPACING, 0.5 * SPACING, 8 * SPACING])
+            quarter = refdem.Packing(block.centers - [SPACING, SPACING, 0.0], block.radii, region)
             wide = getattr(refdem.gallery, kind)((5, 5, 9), spacing=SPACING,
                                                  radius=ratio * SPACING).packing
-            out.append((Case(f"{kind}{ratio}", kind, column, column.domain),
+            out.append((Case(f"{kind}{ratio}", kind, quarter, region),
                         Case(f"{kind}{ratio}", kind, wide, wide.domain, lattice=SPACING)))
     return out
 
@@ -315,51 +399,69 @@ def main(argv=None) -> int:
     parts = set(args.only.split(","))
     rows, fill_rows, data = [], [], []
     groups = []
+    fine = () if args.quick else (FILL_VOXEL,)
     if "snapshots" in parts:
-        groups.append((snapshot_cases(), QUICK_VOXELS if args.quick else SNAPSHOT_VOXELS, True))
+        voxels = QUICK_VOXELS if args.quick else SNAPSHOT_VOXELS
+        groups.append((snapshot_cases(), voxels, voxels + fine))
     if "lattices" in parts:
         voxels = tuple(v * 0.5 for v in QUICK_VOXELS) if args.quick else LATTICE_VOXELS
-        groups.append((lattice_cases(), voxels, False))
+        groups.append((lattice_cases(), voxels, voxels))
     if "heldout" in parts:
-        groups.append((heldout_cases(), QUICK_VOXELS if args.quick else HELDOUT_VOXELS, True))
-    for cases, voxels, fills in groups:
+        voxels = QUICK_VOXELS if args.quick else HELDOUT_VOXELS
+        groups.append((heldout_cases(), voxels, voxels + fine))
+    for cases, voxels, fill_voxels in groups:
         for case in cases:
             case, net_case = case if isinstance(case, tuple) else (case, case)
-            value, spread = case.continuum(voxels, cache)
+            value, error, finest = case.continuum(voxels, cache)
             nets = {name: net_case.network(model) for name, model in MODELS.items()}
-            rows.append([case.name, case.family, f"{value:.4f} +- {spread:.4f}"]
+            rows.append([case.name, case.family, f"{value:.4f} +- {error:.4f}", f"{finest:.4f}"]
                         + [f"{v / value:.3f}" for v in nets.values()])
             entry = {"case": case.name, "family": case.family, "continuum_union": value,
-                     "continuum_union_spread": spread, "networks": nets}
-            if fills:
-                fvalue, fspread = case.continuum(voxels, cache, neck="constant_volume")
-                fnets = {name: net_case.network(model) for name, model in FILL_MODELS.items()}
-                fill_rows.append([case.name, f"{fvalue:.4f} +- {fspread:.4f}"]
-                                 + [f"{v / fvalue:.3f}" for v in fnets.values()])
-                entry.update(continuum_fills=fvalue, continuum_fills_spread=fspread,
-                             fill_networks=fnets)
+                     "continuum_union_error": error, "continuum_union_finest": finest,
+                     "networks": nets}
+            fvalue, ferror, ffinest = case.continuum(fill_voxels, cache, neck="constant_volume")
+            fnets = {name: net_case.network(model) for name, model in FILL_MODELS.items()}
+            fill_rows.append([case.name, case.family, f"{fvalue:.4f} +- {ferror:.4f}",
+                              f"{ffinest:.4f}"] + [f"{v / fvalue:.3f}" for v in fnets.values()])
+            entry.update(continuum_fills=fvalue, continuum_fills_error=ferror,
+                         continuum_fills_finest=ffinest, fill_networks=fnets)
             data.append(entry)
-            print(rows[-1], flush=True)
+            print(rows[-1], fill_rows[-1], flush=True)
+    head = ["case", "family", "continuum kappa/kappa_bulk (extrapolated)", "finest voxel"]
     tables = ["Network / continuum, union of the spheres (geometric necks):", "",
-              markdown_table(["case", "family", "continuum kappa/kappa_bulk"] + list(MODELS),
-                             rows)]
+              markdown_table(head + list(MODELS), rows)]
     if fill_rows:
         tables += ["", "Network / continuum, union plus constant-volume fills (no correction):",
-                   "", markdown_table(["case", "continuum kappa/kappa_bulk"] + list(FILL_MODELS),
-                                      fill_rows)]
+                   "", markdown_table(head + list(FILL_MODELS), fill_rows)]
     if "snapshots" in parts and not args.quick:
         tables += ["", "Where the power goes, snapshot box 2 (dissipation share per class, "
                    "network over continuum; geometric necks, the union):", "",
                    excess(snapshot_cases()[1])]
-    if "lattices" in parts:
+    calibrated = None
+    if {"snapshots", "lattices", "heldout"} <= parts and not args.quick:
         cal_rows, beta, cells = calibration(cache)
-        tables += ["", "Calibration of the exact model's body stiffness beta on the lattice cells "
-                   f"(rms and largest |log(network / continuum)| over the {len(cells)} cells; "
-                   f"best on the grid: beta = {beta:.2f}, "
+        head = ["beta", "rms log error", "largest |log error|"]
+        tables += ["", "Calibration of the exact model's body stiffness beta on the four snapshot "
+                   f"boxes, both solids (rms and largest |log(network / continuum)| over the "
+                   f"{len(cells)} cases; best on the grid: beta = {beta:.2f}, "
                    f"multicontact_exact.BODY_STIFFNESS = {multicontact_exact.BODY_STIFFNESS}):",
-                   "", markdown_table(["beta", "rms log error", "largest |log error|"], cal_rows)]
+                   "", markdown_table(head, cal_rows)]
+        lattice_rows, lattice_beta, lattice_cells = lattice_fit(cache)
+        held = [case.network((rule, "multicontact-exact"), lattice_beta)
+                / case.continuum(_voxels(case, neck), cache, neck=neck)[0]
+                for case in heldout_cases() for rule, neck in SOLIDS]
+        tables += ["", "The same fit on the lattice cells alone (the "
+                   f"{len(lattice_cells)} cells of both solids whose porosity is at least "
+                   f"{CALIBRATION_POROSITY}; not used): best beta = {lattice_beta:.2f}, at which "
+                   "the held-out packings would be "
+                   f"{100 * (min(held) - 1):+.1f} to {100 * (max(held) - 1):+.1f} %:", "",
+                   markdown_table(head, lattice_rows)]
         calibrated = {"grid": list(CALIBRATION_GRID), "best": beta,
-                      "rms": [float(r[1]) for r in cal_rows], "cells": cells}
+                      "rms": [float(r[1]) for r in cal_rows], "cases": cells,
+                      "lattice_best": lattice_beta,
+                      "lattice_rms": [float(r[1]) for r in lattice_rows],
+                      "lattice_cells": lattice_cells,
+                      "heldout_at_lattice_best": [float(min(held)), float(max(held))]}
     text = "\n".join(tables) + "\n"
     print(text)
     if not args.quick:
@@ -372,7 +474,7 @@ def main(argv=None) -> int:
             page.write_text(head + begin + "\n" + text + end + tail)
         (ROOT / "docs" / "continuum_comparison_results.json").write_text(
             json.dumps(data, indent=1) + "\n")
-        if "lattices" in parts:
+        if calibrated is not None:
             (ROOT / "docs" / "multicontact_calibration.json").write_text(
                 json.dumps(calibrated, indent=1) + "\n")
     return 0
