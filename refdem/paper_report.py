@@ -386,6 +386,7 @@ def _continuum_ranges(law: str) -> str:
             if r["family"] in ("snapshot box", "held-out nial", "held-out narrow")]
 
     label = law.replace("-", " ")  # the comparison's column names: "multicontact exact"
+    boxes = [r for r in rows if r["family"] == "snapshot box"]
 
     def span(selected: list[dict[str, Any]], solid: str, networks: str, neck: str) -> str:
         ratios = [100 * (r[networks][f"{label}, {neck} neck"] / r[solid] - 1) for r in selected
@@ -396,9 +397,13 @@ def _continuum_ranges(law: str) -> str:
             f"(docs/continuum.md), the model is {span(rows, 'continuum_union', 'networks', 'geometric')} "
             "off on the union of the spheres and "
             f"{span(rows, 'continuum_fills', 'fill_networks', 'constant-volume')} on the union "
-            "plus the constant-volume fills (without the correction). The fills lower the "
-            "solid's porosity below the union's (they return part of the overlap lenses), which "
-            "raises the true bound above the one shown. ")
+            "plus the constant-volume fills (without the correction), and "
+            f"{span(boxes, 'continuum_corrected', 'corrected_networks', 'constant-volume')} on "
+            "the central boxes of the four snapshots with this study's necks (the correction "
+            "included). The fills lower the solid's porosity below the union's (they return "
+            "part of the overlap lenses), which raises the true bound above the one shown; and "
+            "the hot-pressed samples are anisotropic, which lets the value along the pressing "
+            "axis exceed an isotropic bound. ")
 
 
 def _model_plausibility(data: dict[str, Any]) -> list[str]:
@@ -415,17 +420,16 @@ def _model_plausibility(data: dict[str, Any]) -> list[str]:
                   if s["kappa_no_gb"] > hashin_shtrikman_upper(table[s["sample"]])]
         generous = ("even above the bound at the table's sum-of-spheres porosity (the most "
                     "generous one: that solid keeps every overlap lens) for sample(s) "
-                    + ", ".join(map(str, beyond))) if beyond else (
+                    + ", ".join(map(str, beyond))
+                    + ": impossible for an isotropic porous body of that porosity") if beyond else (
                     "below the bound at the table's sum-of-spheres porosity (the most generous "
                     "one) on every sample")
         out += [f"**The {model['particle_law']} model exceeds it too** without grain boundary, "
                 "for sample(s) " + ", ".join(
                     f"{s['sample']} ({s['kappa_no_gb'] / s['hashin_shtrikman_upper']:.2f} x)"
                     for s in above)
-                + f"; {generous}: impossible for an isotropic porous body of that porosity. "
-                + _continuum_ranges(model["particle_law"]) + "This study's necks also carry "
-                "the paper's correction, which no continuum comparison covers: on them the "
-                "model is not validated.", ""]
+                + f"; {generous}. "
+                + _continuum_ranges(model["particle_law"]), ""]
     return out
 
 

@@ -89,16 +89,17 @@ class Case:
         """The interior window: the central half of the electrode distance [m]."""
         return default_window(*self.packing.bounds(2))
 
-    def continuum(self, voxels, cache, *, neck=None):
+    def continuum(self, voxels, cache, *, neck=None, correction=False):
         """Continuum kappa/kappa_bulk: (extrapolated, uncertainty, finest) of :func:`reference`."""
         values = {}
         for h in voxels:
-            key = f"{self.name}|neck={neck}|h={h:.4g}"
+            label = f"{neck}+correction" if correction else neck
+            key = f"{self.name}|neck={label}|h={h:.4g}"
             if key not in cache:
                 start = time.perf_counter()
                 r = refdem.continuum.effective_conductivity(
                     self.packing.with_domain(self.region), conductivity=1.0, voxel=h,
-                    box=self.region, neck=neck, correction=False, window=self.window)
+                    box=self.region, neck=neck, correction=correction, window=self.window)
                 cache[key] = r.value * r.area / self.packing.cross_section(2)
                 CACHE.write_text(json.dumps(cache, indent=1, sort_keys=True) + "\n")
                 print(f"  continuum {key}: {cache[key]:.5f} ({time.perf_counter() - start:.0f} s)",
@@ -106,15 +107,16 @@ class Case:
             values[h] = cache[key]
         return reference(values)
 
-    def network(self, model, body_stiffness=None):
+    def network(self, model, body_stiffness=None, correction=False):
         """The network's kappa/kappa_bulk by the same estimator for a (neck rule, law) model.
 
-        ``body_stiffness``: beta of the exact model (default its calibrated value).
+        ``body_stiffness``: beta of the exact model (default its calibrated value);
+        ``correction``: the paper's grain-boundary-fraction correction of the necks.
         """
         p = self.packing
         neck, law = model
         beta = multicontact_exact.BODY_STIFFNESS if body_stiffness is None else body_stiffness
-        scene = refdem.prepare(p, neck=neck, correction=False)
+        scene = refdem.prepare(p, neck=neck, correction=correction)
         if law == "multicontact-exact" and self.lattice is None:
             return multicontact_exact.solve(scene, conductivity=1.0,
                                             body_stiffness=beta).value_interior * (
@@ -397,7 +399,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     cache = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
     parts = set(args.only.split(","))
-    rows, fill_rows, data = [], [], []
+    rows, fill_rows, corrected_rows, data = [], [], [], []
     groups = []
     fine = () if args.quick else (FILL_VOXEL,)
     if "snapshots" in parts:
@@ -425,6 +427,17 @@ def main(argv=None) -> int:
                               f"{ffinest:.4f}"] + [f"{v / fvalue:.3f}" for v in fnets.values()])
             entry.update(continuum_fills=fvalue, continuum_fills_error=ferror,
                          continuum_fills_finest=ffinest, fill_networks=fnets)
+            if case.family == "snapshot box" and not args.quick:
+                # the study's necks: constant volume with the paper's correction
+                cvalue, cerror, cfinest = case.continuum(fill_voxels, cache,
+                                                         neck="constant_volume", correction=True)
+                cnets = {name: net_case.network(model, correction=True)
+                         for name, model in FILL_MODELS.items()}
+                corrected_rows.append([case.name, f"{cvalue:.4f} +- {cerror:.4f}",
+                                       f"{cfinest:.4f}"]
+                                      + [f"{v / cvalue:.3f}" for v in cnets.values()])
+                entry.update(continuum_corrected=cvalue, continuum_corrected_error=cerror,
+                             continuum_corrected_finest=cfinest, corrected_networks=cnets)
             data.append(entry)
             print(rows[-1], fill_rows[-1], flush=True)
     head = ["case", "family", "continuum kappa/kappa_bulk (extrapolated)", "finest voxel"]
@@ -433,6 +446,11 @@ def main(argv=None) -> int:
     if fill_rows:
         tables += ["", "Network / continuum, union plus constant-volume fills (no correction):",
                    "", markdown_table(head + list(FILL_MODELS), fill_rows)]
+    if corrected_rows:
+        tables += ["", "Network / continuum, union plus constant-volume fills with the paper's "
+                   "correction (the study's necks), snapshot boxes:", "",
+                   markdown_table(["case", "continuum kappa/kappa_bulk (extrapolated)",
+                                   "finest voxel"] + list(FILL_MODELS), corrected_rows)]
     if "snapshots" in parts and not args.quick:
         tables += ["", "Where the power goes, snapshot box 2 (dissipation share per class, "
                    "network over continuum; geometric necks, the union):", "",
