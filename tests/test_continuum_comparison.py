@@ -38,6 +38,54 @@ def test_documented_networks_are_what_the_code_computes(documented):
         for model, spec in script.MODELS.items():
             assert_allclose(case.network(spec), documented[name]["networks"][model],
                             rtol=RECOMPUTE_RTOL, err_msg=f"{name}, {model}: rerun the script")
+        # with constant-volume fills (the exact model's fill share is a seeded Monte Carlo)
+        for model, spec in script.FILL_MODELS.items():
+            assert_allclose(case.network(spec), documented[name]["fill_networks"][model],
+                            rtol=RECOMPUTE_RTOL, err_msg=f"{name}, {model}: rerun the script")
+    spec = script.FILL_MODELS["multicontact exact, constant-volume neck"]
+    assert_allclose(cases["snapshot1"].network(spec, correction=True),
+                    documented["snapshot1"]["corrected_networks"][
+                        "multicontact exact, constant-volume neck"], rtol=RECOMPUTE_RTOL)
+
+
+def test_the_reference_is_the_first_order_extrapolation_of_the_three_finest_levels():
+    script = _script()
+    # on a line (v = 1 + 2 h) the extrapolation is exact, the uncertainty the size of the
+    # extrapolation; a coarser level off the line is ignored
+    value, error, finest = script.reference({0.5: 9.0, 0.4: 1.8, 0.3: 1.6, 0.2: 1.4})
+    assert_allclose([value, error, finest], [1.0, 0.4, 1.4], atol=1e-12)
+    # off the line: |v0 - v_finest| plus the largest residual of the fit
+    h = np.array([0.3, 0.2, 0.1])
+    v = np.array([2.0, 1.5, 1.2])
+    slope, v0 = np.polyfit(h, v, 1)
+    value, error, finest = script.reference(dict(zip(h.tolist(), v.tolist(), strict=True)))
+    residual = np.max(np.abs(v - (v0 + slope * h)))
+    assert_allclose([value, error, finest], [v0, abs(v0 - 1.2) + residual, 1.2], rtol=1e-12)
+    assert residual > 0.01
+
+
+def test_the_quarter_lattice_column_is_the_whole_column():
+    # the mirror planes of the lattices: a quarter column (neighbours across its faces in the
+    # packing) gives the whole column's continuum value, with and without the neck fills
+    script = _script()
+    quarters = {case.name: case for case, _ in script.lattice_cases()}
+    for kind, ratio in (("simple_cubic", 0.6), ("bcc", 0.46), ("fcc", 0.37)):
+        quarter = quarters[f"{kind}{ratio}"]
+        block = getattr(refdem.gallery, kind)((3, 3, 8), spacing=script.SPACING,
+                                              radius=ratio * script.SPACING).packing
+        whole = refdem.Box([0, 0, 0], [script.SPACING, script.SPACING, 8 * script.SPACING])
+        if kind == "simple_cubic":   # its column: the cell around the centre (s/2, s/2)
+            full = refdem.Packing(block.centers - [script.SPACING, script.SPACING, 0], block.radii,
+                                  whole)
+        else:                        # the BCC/FCC cells: [0, s]^2 about the corner
+            full = refdem.Packing(block.centers - [script.SPACING / 2, script.SPACING / 2, 0],
+                                  block.radii, whole)
+        for neck in (None, "constant_volume"):
+            values = [refdem.continuum.effective_conductivity(
+                case.with_domain(box), conductivity=1.0, voxel=script.SPACING / 24, box=box,
+                neck=neck, correction=False, window=quarter.window).value
+                for case, box in ((quarter.packing, quarter.region), (full, whole))]
+            assert_allclose(values[0], values[1], rtol=1e-7, err_msg=f"{kind}{ratio}, {neck}")
 
 
 def test_multicontact_on_the_simple_cubic_cell_against_3d_fem():
