@@ -335,14 +335,21 @@ def _models_section(data: dict[str, Any]) -> list[str]:
             "is left is mostly the layer itself (and whatever else separates the samples from "
             "the real ones).", ""]
     boxes = data.get("continuum_boxes") or []
-    if boxes:
-        names = list(boxes[0]["fill_networks"]) if "fill_networks" in boxes[0] else []
+    # this study's necks (constant volume with the correction) where the comparison has
+    # them, else the constant-volume fills without the correction
+    solid, nets, what = (("continuum_corrected", "corrected_networks",
+                          "constant-volume fills with the correction: this study's necks")
+                         if boxes and "continuum_corrected" in boxes[0] else
+                         ("continuum_fills", "fill_networks",
+                          "constant-volume fills, no correction"))
+    if boxes and nets in boxes[0]:
+        names = list(boxes[0][nets])
         out += ["The central 40 x 40 x 50 um box of each snapshot, network against the continuum "
-                "of the same spheres (union plus constant-volume fills, no correction; "
-                "scripts/continuum_comparison.py, kappa / kappa_bulk):", ""]
-        rows = [[b["case"], f"{b['continuum_fills']:.4f}"]
-                + [f"{b['fill_networks'][n]:.4f} ({b['fill_networks'][n] / b['continuum_fills']:.2f})"
-                   for n in names] for b in boxes if "continuum_fills" in b]
+                f"of the same spheres (union plus {what}; the continuum extrapolated to zero "
+                "voxel size; scripts/continuum_comparison.py, kappa / kappa_bulk):", ""]
+        rows = [[b["case"], f"{b[solid]:.4f}"]
+                + [f"{b[nets][n]:.4f} ({b[nets][n] / b[solid]:.2f})" for n in names]
+                for b in boxes if solid in b]
         out += [markdown_table(["box", "continuum"] + names, rows), ""]
     return out
 
