@@ -335,6 +335,52 @@ def _owners(result, packing):
     return np.where(np.isfinite(phi), owner, -1)
 
 
+#: the whole snapshots compared on the study's necks (the two with the largest and the
+#: calibration sample's bound excess) and their voxel levels [-, m]
+WHOLE_SAMPLES = (4, 2)
+WHOLE_VOXELS = (1.0e-6, 0.8e-6, 0.67e-6, 0.5e-6)
+
+
+def whole_snapshots(cache):
+    """The whole snapshots with this study's necks: the exact model against the continuum.
+
+    The continuum of the whole cylinder (union plus constant-volume fills with the
+    paper's correction, interior estimator), extrapolated as :func:`reference`; the
+    exact model's interior value on ``refdem.prepare(snapshot)``; the Hashin-Shtrikman
+    bound at the porosity of the continuum's solid (its finest image) and at the union
+    porosity (the bound refdem's warnings use, with the electrode-to-electrode value).
+    """
+    from refdem.paper import hashin_shtrikman_upper
+    from refdem.samples.snapshots import paper_snapshots
+
+    rows = []
+    for k in WHOLE_SAMPLES:
+        packing = paper_snapshots()[k - 1]
+        values = {}
+        for h in WHOLE_VOXELS:
+            key = f"sample{k}|neck=constant_volume+correction|h={h:.4g}"
+            if key not in cache:
+                r = refdem.continuum.effective_conductivity(
+                    packing, conductivity=1.0, voxel=h, neck="constant_volume", correction=True)
+                cache[key] = r.value
+                cache[key + "|porosity"] = r.porosity
+                CACHE.write_text(json.dumps(cache, indent=1, sort_keys=True) + "\n")
+            values[h] = cache[key]
+        value, error, finest = reference(values)
+        porosity = cache[f"sample{k}|neck=constant_volume+correction|h={min(WHOLE_VOXELS):.4g}"
+                         "|porosity"]
+        scene = refdem.prepare(packing)
+        exact = multicontact_exact.solve(scene, conductivity=1.0)
+        union = packing.union_porosity(samples=200_000, seed=0)[0]
+        rows.append([f"sample {k}", f"{value:.4f} +- {error:.4f}", f"{finest:.4f}",
+                     f"{exact.value_interior:.4f} ({exact.value_interior / value:.3f})",
+                     f"{exact.value:.4f}", f"{hashin_shtrikman_upper(porosity, 1.0):.4f} "
+                     f"({porosity:.3f})", f"{hashin_shtrikman_upper(union, 1.0):.4f} ({union:.3f})"])
+    return markdown_table(["snapshot", "continuum, interior (extrapolated)", "finest voxel",
+                           "exact model, interior (/ continuum)", "exact model, electrodes",
+                           "HS at the solid's porosity", "HS at the union porosity"], rows)
+
+
 def excess(case, voxel=0.33e-6):
     """Where the network's excess sits: dissipation per particle class, network over continuum.
 
@@ -452,6 +498,9 @@ def main(argv=None) -> int:
                    markdown_table(["case", "continuum kappa/kappa_bulk (extrapolated)",
                                    "finest voxel"] + list(FILL_MODELS), corrected_rows)]
     if "snapshots" in parts and not args.quick:
+        tables += ["", "The whole snapshots with this study's necks (constant volume with the "
+                   "correction): the continuum of the whole cylinder against the exact model, "
+                   "kappa / kappa_bulk:", "", whole_snapshots(cache)]
         tables += ["", "Where the power goes, snapshot box 2 (dissipation share per class, "
                    "network over continuum; geometric necks, the union):", "",
                    excess(snapshot_cases()[1])]
