@@ -156,3 +156,27 @@ def test_multicontact_in_the_tensor_and_the_periodic_cell():
     touch = (scene.contacts.pairs == middle).any(axis=1)
     k = scene.network(conductivity=1.0, particle_law="multicontact").conductances[touch][0]
     assert_allclose(np.diag(periodic.tensor), k / 10e-6, rtol=1e-9)
+
+
+def test_the_coupled_affine_response_is_the_mean_field_on_a_lattice():
+    # scripts/star_approximation.py: on the infinite lattice every body has its neighbours'
+    # field, so the coupled response to affine potentials is the mean field's; on a finite
+    # lattice the faces' difference reaches the centre, decaying with the distance to them
+    spec = importlib.util.spec_from_file_location("star_approximation",
+                                                  ROOT / "scripts" / "star_approximation.py")
+    star = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(star)
+    deviation = {}
+    for cells in (5, 9):
+        packing = refdem.gallery.bcc((cells,) * 3, spacing=10e-6, radius=4.6e-6).packing
+        scene = refdem.prepare(packing, neck="geometric", correction=False)
+        pairs = scene.contacts.pairs
+        geo = multicontact.geometry(pairs, packing.centers[pairs[:, 1]]
+                                    - packing.centers[pairs[:, 0]], packing.radii,
+                                    scene.necks.neck_radii, body_stiffness=1.25)
+        ratio = star.coupled_response(geo, packing.centers) / multicontact.conductances(
+            geo, conductivity=1.0)
+        middle = np.argmin(np.sum((packing.centers - packing.centers.mean(axis=0)) ** 2, axis=1))
+        deviation[cells] = np.max(np.abs(ratio[(pairs == middle).any(axis=1)] - 1))
+        assert np.max(np.abs(ratio - 1)) > 1e-3  # at the faces the two differ
+    assert deviation[9] < 1e-6 < 1e-5 < deviation[5]
