@@ -82,6 +82,7 @@ __all__ = [
     "particle_volumes",
     "FILL_SAMPLES",
     "fill_return",
+    "response_conductances",
     "Geometry",
     "geometry",
     "conductances",
@@ -219,18 +220,17 @@ def _fill_cylinders(pairs, centers, radii, neck_radii):
     less the two spheres (MODEL.md 2; the body of
     :func:`refdem.continuum.voxelize`'s fills).
     """
-    i, j = pairs[:, 0], pairs[:, 1]
-    separation = centers[j] - centers[i]
+    separation = centers[pairs[:, 1]] - centers[pairs[:, 0]]
     d = np.sqrt(np.einsum("ka,ka->k", separation, separation))
     a = np.asarray(neck_radii, dtype=float)
-    t0 = np.sqrt(np.clip(radii[i] ** 2 - a * a, 0.0, None))
-    t1 = d - np.sqrt(np.clip(radii[j] ** 2 - a * a, 0.0, None))
+    r_i, r_j, _, x_i, x_j = _contact_geometry(pairs, d, radii)
+    t0 = np.sqrt(np.clip(r_i * r_i - a * a, 0.0, None))
+    t1 = d - np.sqrt(np.clip(r_j * r_j - a * a, 0.0, None))
     axis = separation / d[:, None]
-    r_i, r_j, d, x_i, x_j = _contact_geometry(pairs, d, radii)
     share = _fill_share(r_i, x_i, a) + _fill_share(r_j, x_j, a)
     # a neck at the intersection circle has none (t1 - t0 is then round-off)
     has = (t1 > t0) & (share > 1e-9 * np.pi * a * a * d)
-    return centers[i] + t0[:, None] * axis, axis, t1 - t0, a, has
+    return centers[pairs[:, 0]] + t0[:, None] * axis, axis, t1 - t0, a, has
 
 
 def fill_return(centers: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
@@ -283,7 +283,7 @@ def fill_return(centers: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
     if not source.any():
         return 1.0, 0.0
     rng = np.random.default_rng(seed)
-    volume = np.where(source, np.pi * a * a * np.where(has, length, 0.0), 0.0)
+    volume = np.where(source, np.pi * a * a * length, 0.0)  # the cylinders' volumes
     points = []
     kept = 0
     for _ in range(64):  # each round keeps about half of its points or more
@@ -326,11 +326,11 @@ def fill_return(centers: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
             found = tree.sparse_distance_matrix(
                 cKDTree(middle[classes == c]), float(reach[classes == c].max()),
                 output_type="ndarray")
-            q, f = found["i"], members[found["j"]]
-            offset = x[free[q]] - start[f]
-            t = np.einsum("ka,ka->k", offset, axis[f])
+            q, fill = found["i"], members[found["j"]]
+            offset = x[free[q]] - start[fill]
+            t = np.einsum("ka,ka->k", offset, axis[fill])
             rho2 = np.einsum("ka,ka->k", offset, offset) - t * t
-            inside = (t >= 0.0) & (t <= length[f]) & (rho2 <= a[f] ** 2)
+            inside = (t >= 0.0) & (t <= length[fill]) & (rho2 <= a[fill] ** 2)
             count += np.bincount(q[inside], minlength=free.size)
     weight[free] /= np.maximum(count, 1.0)
     return float(np.mean(weight)), float(np.std(weight) / np.sqrt(weight.size))
@@ -449,11 +449,21 @@ def conductances(geo: Geometry, *, conductivity: float,
     body = kappa * geo.volumes
     for k in range(3):
         s2[:, k, k] += body
-    response = np.linalg.solve(s2, s1)
+    return response_conductances(geo, k_c, np.linalg.solve(s2, s1))
+
+
+def response_conductances(geo: Geometry, k_c: np.ndarray, response: np.ndarray) -> np.ndarray:
+    """Branch conductances for body fields ``E_i = A_i G`` (``response``: A, shape (n, 3, 3)) [S].
+
+    The current per centre-to-centre drop of each contact for a gradient along its
+    normal, ``K_c [1 - (ell_i n.A_i n + ell_j n.A_j n) / d]``, at least a thousandth of
+    the port pair ``k_c`` (guards round-off).  :func:`conductances` passes the mean
+    field's A.
+    """
+    pairs, normal = geo.pairs, geo.normals
     p_i = np.einsum("ka,kab,kb->k", normal, response[pairs[:, 0]], normal)
     p_j = np.einsum("ka,kab,kb->k", normal, response[pairs[:, 1]], normal)
-    k = k_c * (1.0 - (l_i * p_i + l_j * p_j) / d)
-    # a contact never conducts less than a thousandth of its ports (guards round-off)
+    k = k_c * (1.0 - (geo.arms[:, 0] * p_i + geo.arms[:, 1] * p_j) / geo.distances)
     return np.maximum(k, 1e-3 * k_c)
 
 

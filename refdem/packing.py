@@ -288,7 +288,6 @@ class Box:
 Domain = Cylinder | Box
 
 
-
 def covered_by_spheres(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Which points lie in at least one sphere (``|x - c| <= r``): (k,) bool.
 
@@ -309,6 +308,7 @@ def covered_by_spheres(points: np.ndarray, centers: np.ndarray, radii: np.ndarra
             cKDTree(centers[members]), float(np.max(class_radii)), output_type="ndarray")
         covered[found["i"][found["v"] <= class_radii[found["j"]]]] = True
     return covered
+
 
 def _check_axis(axis: int) -> None:
     if isinstance(axis, bool | np.bool_) or axis not in (0, 1, 2):

@@ -92,8 +92,8 @@ class Case:
     def continuum(self, voxels, cache, *, neck=None, correction=False):
         """Continuum kappa/kappa_bulk: (extrapolated, uncertainty, finest) of :func:`reference`."""
         values = {}
+        label = f"{neck}+correction" if correction else neck
         for h in voxels:
-            label = f"{neck}+correction" if correction else neck
             key = f"{self.name}|neck={label}|h={h:.4g}"
             if key not in cache:
                 start = time.perf_counter()
@@ -127,12 +127,12 @@ class Case:
             return self.lattice_value(scene, beta)
         network = scene.network(conductivity=1.0, particle_law=law)
         if self.lattice is not None:
-            # the infinite lattice: every contact of an interior particle is alike, and
-            # kappa = c K / s with c = 1 (simple cubic), 2 (BCC), 4 (FCC) along a cube axis
-            middle = np.argmin(np.sum((p.centers - p.centers.mean(axis=0)) ** 2, axis=1))
-            touch = np.flatnonzero((scene.contacts.pairs == middle).any(axis=1))
-            k = float(np.median(network.conductances[touch]))
-            return _LATTICE_FACTOR[self.family] * k / self.lattice
+            return self.lattice_kappa(scene, network.conductances)
+        return self.interior(scene, network)
+
+    def interior(self, scene, network):
+        """kappa/kappa_bulk of a network on this case's spheres by the interior estimator."""
+        p = self.packing
         top, bottom = refdem.electrodes.touching(p, axis=2)
         solution = refdem.solve(network, top, bottom, voltage=1.0, method="direct",
                                 reduction=scene.reduction)
@@ -142,6 +142,20 @@ class Case:
                               window=self.window)
         return interior_conductivity(solution.current, g, p.cross_section(2))
 
+    def _interior_contacts(self, scene):
+        """The contacts of the lattice's middle particle (mask over ``scene.contacts``)."""
+        p = self.packing
+        middle = np.argmin(np.sum((p.centers - p.centers.mean(axis=0)) ** 2, axis=1))
+        return (scene.contacts.pairs == middle).any(axis=1)
+
+    def lattice_kappa(self, scene, conductances):
+        """The infinite lattice's kappa/kappa_bulk from the conductances of an interior contact.
+
+        Every contact of an interior particle is alike, and kappa = c K / s with c = 1
+        (simple cubic), 2 (BCC), 4 (FCC) along a cube axis.
+        """
+        k = float(np.median(conductances[self._interior_contacts(scene)]))
+        return _LATTICE_FACTOR[self.family] * k / self.lattice
 
     def lattice_value(self, scene, body_stiffness):
         """The lattice's kappa from the multicontact star network with body stiffness beta.
@@ -152,15 +166,12 @@ class Case:
         """
         p = self.packing
         pairs = scene.contacts.pairs
-        middle = np.argmin(np.sum((p.centers - p.centers.mean(axis=0)) ** 2, axis=1))
-        near = (pairs == middle).any(axis=1)
         fill, _ = multicontact.fill_return(p.centers, p.radii, pairs, scene.necks.neck_radii,
-                                           among=near)
+                                           among=self._interior_contacts(scene))
         geo = multicontact.geometry(pairs, p.centers[pairs[:, 1]] - p.centers[pairs[:, 0]],
                                     p.radii, scene.necks.neck_radii, body_stiffness=body_stiffness,
                                     fill_fraction=fill)
-        k = multicontact.conductances(geo, conductivity=1.0)
-        return _LATTICE_FACTOR[self.family] * float(np.median(k[np.flatnonzero(near)])) / self.lattice
+        return self.lattice_kappa(scene, multicontact.conductances(geo, conductivity=1.0))
 
 
 #: (neck rule, particle law) of each network model, and the continuum solid it compares with.

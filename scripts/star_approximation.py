@@ -31,19 +31,11 @@ import continuum_comparison as cc  # noqa: E402
 
 import refdem  # noqa: E402
 from refdem import multicontact, multicontact_exact  # noqa: E402
-from refdem.continuum.interior import interior_conductivity, interior_gradient  # noqa: E402
 from refdem.network import Network  # noqa: E402
 
 
 def _interior(case, scene, conductances):
-    p = case.packing
-    top, bottom = refdem.electrodes.touching(p, axis=2)
-    s = refdem.solve(Network(scene.contacts.pairs, conductances, p.n), top, bottom,
-                     voltage=1.0, method="direct", reduction=scene.reduction)
-    ok = np.isfinite(s.potentials)
-    g = interior_gradient(p.centers[ok, 2], s.potentials[ok], (4 / 3 * np.pi * p.radii**3)[ok],
-                          window=case.window)
-    return interior_conductivity(s.current, g, p.cross_section(2))
+    return case.interior(scene, Network(scene.contacts.pairs, conductances, case.packing.n))
 
 
 def coupled_response(geo, centres):
@@ -51,17 +43,13 @@ def coupled_response(geo, centres):
     n = geo.volumes.size
     k_c = 1.0 / (1.0 / geo.ports[:, 0] + 1.0 / geo.ports[:, 1])
     full = multicontact_exact._blocks(geo, k_c, 1.0, np.arange(n), n).tocsr()
-    fields = np.flatnonzero(np.arange(4 * n) % 4 != 0)
-    solve = spla.factorized(full[fields][:, fields].tocsc())
-    coupling = full[fields][:, np.arange(0, 4 * n, 4)]
+    rows = full[np.flatnonzero(np.arange(4 * n) % 4 != 0)]  # the field rows
+    solve = spla.factorized(rows[:, np.arange(4 * n) % 4 != 0].tocsc())
+    coupling = rows[:, np.arange(0, 4 * n, 4)]
     response = np.empty((n, 3, 3))
     for c in range(3):
         response[:, :, c] = solve(-(coupling @ centres[:, c])).reshape(n, 3)
-    pairs, d, normal = geo.pairs, geo.distances, geo.normals
-    p_i = np.einsum("ka,kab,kb->k", normal, response[pairs[:, 0]], normal)
-    p_j = np.einsum("ka,kab,kb->k", normal, response[pairs[:, 1]], normal)
-    return np.maximum(k_c * (1.0 - (geo.arms[:, 0] * p_i + geo.arms[:, 1] * p_j) / d),
-                      1e-3 * k_c)
+    return multicontact.response_conductances(geo, k_c, response)
 
 
 def main() -> int:
