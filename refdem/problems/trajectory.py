@@ -59,7 +59,9 @@ __all__ = ["COLUMNS", "FrameResult", "UnreadableFrame", "conductivity_trajectory
 WALL_TOLERANCE = 1e-6
 #: Columns of the output table, in order.
 #: ``porosity_union`` (with its Monte Carlo standard error) is the porosity of the union of
-#: the spheres, which the bounds behind ``warnings`` use; ``porosity_sum_of_spheres`` is
+#: the spheres (the bounds behind ``warnings`` use the modelled solid's: this one less the
+#: neck fills' new solid for a neck rule that fills, refdem.models.bounds.solid_porosity;
+#: a periodic cell's, this one); ``porosity_sum_of_spheres`` is
 #: the paper's ``1 - sum of sphere volumes / domain volume``, which counts overlap lenses
 #: twice and turns negative when they exceed the pores.
 COLUMNS = ("frame", "timestep", "source", "n_particles", "n_contacts", "porosity_union",
@@ -250,7 +252,9 @@ class FrameResult:
     porosity_union, porosity_union_error : float
         Porosity of the union of the spheres in the frame's domain (images of
         the spheres that wrap included, for a periodic cell) and its Monte Carlo
-        standard error: what the bounds behind ``warnings`` use [-]; NaN for an
+        standard error [-] (the bounds behind ``warnings`` use the modelled
+        solid's porosity, :attr:`refdem.Effective.solid`: this one less the
+        neck fills' new solid for a neck rule that fills); NaN for an
         unreadable frame.
     warnings : tuple of str
         The result's warnings on kappa along the axis (a value above a bound
