@@ -78,8 +78,15 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ConvergenceError, InputError
-from ..parallel import chunk_bounds, one_blas_thread, row_block_matvec, transpose_matvec
+from ..parallel import (
+    chunk_bounds,
+    one_blas_thread,
+    row_block_matvec,
+    sparse_kernel,
+    transpose_matvec,
+)
 from ..solvers.affine_aggregation import (
+    THREAD_ENTRIES,
     AffineAggregationCycle,
     AffineHierarchy,
     block_coo,
@@ -387,11 +394,11 @@ def block_system(scene: Scene, *, bodies: multicontact.Geometry, kappa: float,
 
 #: Patterns kept per geometry (the latest scenes; one is what a sweep reuses) [-].
 PATTERNS_PER_GEOMETRY = 2
-#: Products with fewer stored entries run in one thread: below, waking a second one costs
-#: more than it saves (the port-jump matrix of the 17k-particle snapshot has 4.4e5) [-].
-_THREAD_ENTRIES = 1 << 20
-#: Particles per chunk of :meth:`PortOperator.diagonal_blocks` (bounds its temporaries) [-].
-_DIAGONAL_CHUNK = 1 << 16
+#: Products with fewer stored entries run in one thread (the port-jump matrix of the
+#: 17k-particle snapshot has 4.4e5 and runs in one) [-].
+_THREAD_ENTRIES = THREAD_ENTRIES
+#: Contacts per chunk of :meth:`PortOperator.diagonal_blocks` (bounds its temporaries) [-].
+_DIAGONAL_CHUNK = 1 << 17
 #: The upper triangle of a 4 x 4 block, rows and columns.
 _UPPER = np.triu_indices(4)
 
@@ -432,6 +439,18 @@ def pattern(scene: Scene, model: ExactModel) -> Pattern:
     records.append((key, built))
     del records[:-PATTERNS_PER_GEOMETRY]
     return built
+
+
+_CSC_MATVECS = sparse_kernel("csc_matvecs")
+
+
+def _scatter_rows(rows: int, columns: int, width: int, pointers: np.ndarray, indices: np.ndarray,
+                  weights: np.ndarray, values: np.ndarray, out: np.ndarray) -> None:
+    """``out += C values`` for the CSC matrix ``C`` (rows x columns) and ``values`` (columns x width)."""
+    if _CSC_MATVECS is None:  # pragma: no cover - a scipy without its private kernels
+        out += sp.csc_matrix((weights, indices, pointers), shape=(rows, columns)) @ values
+        return
+    _CSC_MATVECS(rows, columns, width, pointers, indices, weights, values.ravel(), out.ravel())
 
 
 def _power_of_two(value: float) -> float:
@@ -486,26 +505,25 @@ class PortOperator:
         return out
 
     def diagonal_blocks(self) -> np.ndarray:
-        """The 4 x 4 diagonal blocks of ``A`` (the padded identity's where fixed), double precision.
+        """The 4 x 4 diagonal blocks of ``A`` (the padded identity's where fixed).
 
-        ``D_i = sum_k K_k u u^T`` over the ports of particle i (their ends
-        sorted by particle once, :meth:`Jumps.ends`) plus the body, summed by
-        one sparse product per chunk of particles.
+        ``D_i = sum_k K_k u u^T`` over the ports of particle i plus its body:
+        the products ``u u^T`` of a chunk of contacts in their order, scattered
+        onto their particles with the weights ``K`` by scipy's kernel (no
+        gather of ``J``'s rows).
         """
         jumps = self.jumps
-        order, starts = jumps.ends()
-        nb = self.shape[0] // 4
+        nb, m = self.shape[0] // 4, self.k.size
         u = jumps.matrix.data.reshape(-1, 4)
-        k = self.k.astype(float)
+        blocks = jumps.end_blocks()
         upper = np.zeros((nb, 10))
-        for lo, hi in chunk_bounds(nb, _DIAGONAL_CHUNK):
-            first, last = int(starts[lo]), int(starts[hi])
-            ends = order[first:last]
-            ends_u = u[ends].astype(float)
-            products = (k[ends // 2][:, None] * ends_u[:, _UPPER[0]]) * ends_u[:, _UPPER[1]]
-            summation = sp.csr_matrix((np.ones(last - first), np.arange(last - first),
-                                       starts[lo:hi + 1] - first), shape=(hi - lo, last - first))
-            upper[lo:hi] = summation @ products
+        for lo, hi in chunk_bounds(m, _DIAGONAL_CHUNK):
+            ends = u[2 * lo:2 * hi]
+            products = ends[:, _UPPER[0]] * ends[:, _UPPER[1]]
+            weights = np.repeat(self.k[lo:hi].astype(float), 2)
+            pointers = np.arange(2 * (hi - lo) + 1, dtype=blocks.dtype)
+            _scatter_rows(nb, 2 * (hi - lo), 10, pointers, blocks[2 * lo:2 * hi], weights,
+                          products, upper)
         out = np.empty((nb, 4, 4))
         out[:, _UPPER[0], _UPPER[1]] = upper
         out[:, _UPPER[1], _UPPER[0]] = upper
@@ -542,20 +560,10 @@ class Jumps:
     def __post_init__(self) -> None:
         self.gather = row_block_matvec(self.matrix, minimum=_THREAD_ENTRIES)
         self.scatter = transpose_matvec(self.matrix, minimum=_THREAD_ENTRIES)
-        self._ends: tuple[np.ndarray, np.ndarray] | None = None
 
-    def ends(self) -> tuple[np.ndarray, np.ndarray]:
-        """The contact ends sorted by block, and where each block's start (built once).
-
-        End ``2 k`` is contact k's first particle, ``2 k + 1`` its second.
-        """
-        if self._ends is None:
-            blocks = np.column_stack([self.first, self.second]).ravel()
-            order = np.argsort(blocks, kind="stable").astype(self.first.dtype)
-            starts = np.zeros(self.matrix.shape[1] // 4 + 1, dtype=np.int64)
-            np.cumsum(np.bincount(blocks, minlength=starts.size - 1), out=starts[1:])
-            self._ends = (order, starts)
-        return self._ends
+    def end_blocks(self) -> np.ndarray:
+        """The block of every contact end, ``2 k``: the first particle's, ``2 k + 1``: the second's."""
+        return np.column_stack([self.first, self.second]).ravel()
 
 
 class Pattern:
@@ -607,9 +615,8 @@ class Pattern:
         self.centres = scene.packing.centers[self.particles]
         self.axis = scene.axis
         # stored 4 x 4 blocks of the assembled matrix: the diagonal and both ends of every
-        # distinct pair
-        distinct = np.unique(np.minimum(first, second) * count + np.maximum(first, second)).size
-        self.nonzeros = 16 * (count + 2 * distinct)
+        # contact (a scene's pairs are distinct)
+        self.nonzeros = 16 * (count + 2 * m)
         self._hierarchy: AffineHierarchy | None = None
         self._coarse_jumps: sp.csr_matrix | None = None
         self._empty = 0

@@ -81,6 +81,9 @@ CORRECTION_SCALE = 1.5
 MIN_REDUCTION = 0.8
 #: Blocks inverted at a time by the smoother's set-up (bounds its temporaries) [-].
 _CHUNK = 1 << 16
+#: Products with fewer stored entries run in one thread: below, waking a second one costs
+#: more than it saves (measured at 17k particles: 1.5 ms a cycle for the first coarse level) [-].
+THREAD_ENTRIES = 1 << 20
 
 
 def block_matrix(rows: np.ndarray, cols: np.ndarray, blocks: np.ndarray,
@@ -109,15 +112,12 @@ def block_coo(matrix: sp.bsr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def diagonal_blocks(matrix: sp.spmatrix) -> np.ndarray:
     """The 4 x 4 diagonal blocks of a matrix with interleaved blocks of four, (nb, 4, 4)."""
     nb = matrix.shape[0] // 4
-    csr = sp.csr_matrix(matrix)
-    if not csr.has_canonical_format:
-        csr = csr.copy()
-        csr.sum_duplicates()
-    rows = np.repeat(np.arange(csr.shape[0], dtype=csr.indices.dtype), np.diff(csr.indptr))
-    on = np.flatnonzero(rows // 4 == csr.indices // 4)
+    mask = sp.bsr_matrix((np.ones((nb, 4, 4)), np.arange(nb), np.arange(nb + 1)),
+                         shape=matrix.shape).tocsr()
+    on = sp.coo_matrix(sp.csr_matrix(matrix).multiply(mask))  # one compiled elementwise pass
+    on.sum_duplicates()
     out = np.zeros((nb, 4, 4))
-    r, c = rows[on], csr.indices[on]
-    out[r // 4, r % 4, c % 4] = csr.data[on]
+    out[on.row // 4, on.row % 4, on.col % 4] = on.data
     return out
 
 
@@ -346,7 +346,7 @@ class AffineAggregationCycle:
             below = shape.shapes[1].keep if len(shape.shapes) > 1 else shape.coarsest_keep
             galerkin = _decoupled(_symmetric(shape.shapes[0].restriction
                                              @ (csr @ shape.shapes[0].interpolation)), below)
-        self._build(shape, row_block_matvec(csr), diagonal_blocks(csr), galerkin, csr,
+        self._build(shape, row_block_matvec(csr, minimum=THREAD_ENTRIES), diagonal_blocks(csr), galerkin, csr,
                     damping=damping, scale=scale)
 
     @classmethod
@@ -401,15 +401,17 @@ class AffineAggregationCycle:
                 diagonal = galerkin = None  # consumed: the smoother overwrites the blocks
             else:
                 matrix, blocks = current, diagonal_blocks(current)
-                level_product = row_block_matvec(current)
+                level_product = row_block_matvec(current, minimum=THREAD_ENTRIES)
                 current = _decoupled(_symmetric(level.restriction @ (current @ level.interpolation)),
                                      below)
             buffers = (*(np.empty(4 * nb) for _ in range(3)), np.empty(4 * level.count))
             smoothing = _block_diagonal(_smoother(blocks, level.keep, omega))
             del blocks
             self.levels.append(_Level(level_product, smoothing,
-                                      row_block_matvec(level.interpolation),
-                                      row_block_matvec(level.restriction), matrix, buffers))
+                                      row_block_matvec(level.interpolation,
+                                                       minimum=THREAD_ENTRIES),
+                                      row_block_matvec(level.restriction,
+                                                       minimum=THREAD_ENTRIES), matrix, buffers))
         self.coarsest = current
         try:
             self._factor = sla.cho_factor(current.toarray(), lower=True, check_finite=False)
