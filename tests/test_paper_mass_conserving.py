@@ -174,3 +174,95 @@ def test_grain_boundary_laws_follow_their_physics(interior_study):
             grain_boundary=refdem.GrainBoundary.from_ratio(g.ratios[3]))
         assert_allclose(g.kappa[3], direct.value_interior, rtol=SOLVE_RTOL)
         assert_allclose(g.rel_error[3], g.kappa[3] / paper.TABLE1[3].kappa - 1, rtol=1e-12)
+
+
+def test_docs_paper_mass_conserving_summary_matches_the_code():
+    """docs/paper_mass_conserving/ (scripts/make_paper_docs.py) must be what the code computes."""
+    import pathlib
+
+    from refdem.cli.paper import SAMPLES
+    from refdem.models.bounds import solid_porosity
+    from refdem.study.calibration import calibrate, kappa_at_ratio
+
+    docs = pathlib.Path(__file__).parents[1] / "docs" / "paper_mass_conserving" / "summary.json"
+    data = json.loads(docs.read_text())
+    options = SAMPLES["mass-conserving"]
+    assert data["compared_with_table1"]["estimator"] == options["estimator"] == "value_interior"
+    assert (data["neck"], data["correction"]) == (options["neck"], options["correction"])
+    snapshots = refdem.samples.paper_snapshots(mass_conserving=True)
+    scenes = [paper.paper_scene(p, neck="geometric", correction=False) for p in snapshots]
+    for entry, packing, scene in zip(data["samples"], snapshots, scenes, strict=True):
+        assert entry["porosity"] == packing.metadata["porosity"]
+        assert entry["porosity_definition"] == "union"
+        assert entry["porosity_solid"] == solid_porosity(scene).value
+    stale = "docs/paper_mass_conserving is stale: run python scripts/make_paper_docs.py"
+    for documented, (_, law) in zip(data["models"], paper.MODELS, strict=True):
+        assert documented["particle_law"] == law.name and "max_validation_error" in documented
+        no_gb = [kappa_at_ratio(s, None, particle_law=law) for s in scenes]
+        assert_allclose([e.value_interior for e in no_gb],
+                        [s["kappa_no_gb"] for s in documented["samples"]], rtol=1e-6,
+                        err_msg=stale)
+        assert_allclose([e.value for e in no_gb],
+                        [s["kappa_electrodes_no_gb"] for s in documented["samples"]], rtol=1e-6,
+                        err_msg=stale)
+        cal = calibrate(scenes[1], paper.TABLE1[1].kappa, particle_law=law,
+                        estimator="value_interior")
+        assert_allclose(cal.eps_over_delta, documented["calibration"]["eps_over_delta"],
+                        rtol=1e-6, err_msg=stale)
+        with_gb = [kappa_at_ratio(s, cal.eps_over_delta, particle_law=law).value_interior
+                   for s in scenes]
+        assert_allclose(with_gb, [s["kappa_gb"] for s in documented["samples"]], rtol=1e-6,
+                        err_msg=stale)
+        if law.name != "multicontact-exact":
+            continue
+        # the laws' validation (docs/paper.md's verdict): ratios from the law's own g(p)
+        from refdem.study.laws import LAWS
+
+        for gb_law, entry in zip(LAWS[1:], documented["grain_boundary_laws"], strict=True):
+            assert entry["name"] == gb_law.name
+            g = [gb_law.g(row.porosity) for row in paper.TABLE1]
+            ratios = [cal.eps_over_delta * x / g[1] for x in g]
+            kappa = [kappa_at_ratio(s, r, particle_law=law).value_interior
+                     for s, r in zip(scenes, ratios, strict=True)]
+            assert_allclose(kappa, entry["kappa"], rtol=1e-6, err_msg=stale)
+            assert_allclose(entry["rel_error"], [k / row.kappa - 1 for k, row in
+                                                 zip(kappa, paper.TABLE1, strict=True)],
+                            rtol=0, atol=1e-6)
+
+
+def test_docs_measurement_axis_matches_the_code():
+    """docs/measurement_axis.json (scripts/measurement_axis.py): the box's x values by hand."""
+    import pathlib
+
+    from refdem.models.scene import geometry
+    from refdem.problems.tensor import inscribed_box
+    from refdem.study.calibration import kappa_at_ratio
+
+    data = json.loads((pathlib.Path(__file__).parents[1] / "docs" / "measurement_axis.json")
+                      .read_text())
+    box_x = data["measurements"]["box x"]
+    stale = "docs/measurement_axis.json is stale: run python scripts/measurement_axis.py"
+    for k, packing in enumerate(refdem.samples.paper_snapshots(mass_conserving=True)):
+        whole = geometry(packing, neck="geometric", correction=False)
+        box = inscribed_box(packing.domain)
+        inside = box.contains(packing.centers)
+        scene = whole.cut(inside, box).scene(axis=0)
+        assert scene.packing.n == box_x["n_particles"][k] == int(inside.sum())
+        ratio = box_x["laws"]["maxwell"]["eps_over_delta"][k]
+        value = kappa_at_ratio(scene, ratio, particle_law="multicontact-exact").value_interior
+        assert_allclose(value, box_x["laws"]["maxwell"]["kappa"][k], rtol=1e-6, err_msg=stale)
+    # the recomputed sample 2 is the calibration: Table 1's kappa
+    assert_allclose(box_x["laws"]["maxwell"]["kappa"][1], paper.TABLE1[1].kappa, rtol=1e-6)
+    from refdem.study.laws import LAWS, law_ratios
+
+    porosities = [row.porosity for row in paper.TABLE1]
+    for m in data["measurements"].values():
+        for gb_law in LAWS:
+            assert_allclose(m["laws"][gb_law.name]["eps_over_delta"],
+                            law_ratios(gb_law, m["calibrated_eps_over_delta"], porosities, 1),
+                            rtol=1e-12)
+        for law in m["laws"].values():
+            assert_allclose(law["rel_error"], [k / row.kappa - 1 for k, row in
+                                               zip(law["kappa"], paper.TABLE1, strict=True)],
+                            rtol=1e-12)
+            assert_allclose(law["eps_over_delta"][1], m["calibrated_eps_over_delta"], rtol=1e-12)
