@@ -45,6 +45,13 @@ def main(argv: list[str]) -> int:
     if args.check:
         same = all(a == b for a, b in zip(snapshots, low_pressure_snapshots(), strict=True))
         print("identical to the shipped 5 MPa samples" if same else "DIFFERENT from the shipped")
+        from refdem.samples.platform import ROUTE_ENVIRONMENT, environment_line
+
+        print(f"this run's arithmetic: {environment_line()}")
+        if not same:
+            print(f"note: the shipped 5 MPa files were made on {ROUTE_ENVIRONMENT}; another CPU "
+                  "or BLAS kernel rounds the press's arithmetic differently (docs/samples.md)",
+                  file=sys.stderr)
         return 0 if same else 1
     for path, packing in zip(paths, snapshots, strict=True):
         io.write_npz(path, packing, overwrite=args.force)

@@ -47,3 +47,31 @@ def test_make_route_snapshots_on_a_small_loose_packing():
     assert [p.porosity() for p in pressed] == pytest.approx([0.216, 0.164], rel=LANDING_RTOL)
     assert all(p.metadata["parameters"]["pressure"] == LOW_PRESSURE for p in pressed)
     assert pressed[0].metadata["recipe"]["porosities"] == [0.216, 0.164]
+
+
+@pytest.mark.parametrize("changed", [False, True])
+def test_route_script_check_prints_the_arithmetic(monkeypatch, capsys, changed):
+    """scripts/make_route_snapshots.py --check says identical or DIFFERENT, and on what arithmetic."""
+    import importlib.util
+    import pathlib
+
+    import refdem.samples.route as route
+    from refdem.samples.platform import ROUTE_ENVIRONMENT, environment_line
+
+    shipped = low_pressure_snapshots()
+    first = shipped[0]
+    if changed:  # one ulp of one radius, as another CPU's press gives
+        first = type(first)(first.centers, np.nextafter(first.radii, 1.0), first.domain,
+                            metadata=first.metadata)
+    made = [first, shipped[1]]
+    monkeypatch.setattr(route, "make_route_snapshots", lambda progress=None: made)
+    path = pathlib.Path(__file__).parents[1] / "scripts" / "make_route_snapshots.py"
+    spec = importlib.util.spec_from_file_location("make_route_snapshots", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.main(["--check"]) == (1 if changed else 0)
+    out, err = capsys.readouterr()
+    assert ("DIFFERENT from the shipped" in out) is changed
+    assert ("identical to the shipped 5 MPa samples" in out) is not changed
+    assert f"this run's arithmetic: {environment_line()}" in out
+    assert (f"the shipped 5 MPa files were made on {ROUTE_ENVIRONMENT}" in err) is changed
