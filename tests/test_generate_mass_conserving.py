@@ -30,3 +30,49 @@ def test_cli_generate_mass_conserving_small_recipe(tmp_path, capsys):
     assert "DIFFERENT from the shipped mass-conserving snapshots" in capsys.readouterr().out
     assert main(["generate", "--mass-conserving", "--out", str(out), "--pressure", "5"]) == 2
     assert "--pressure cannot be combined with --mass-conserving" in capsys.readouterr().err
+
+
+def test_check_compares_with_the_files_as_shipped_before_the_run(tmp_path, monkeypatch, capsys):
+    """--check --force into the shipped files' own folder compares with them as they were.
+
+    The comparison used to read the shipped set after writing, i.e. the run with
+    itself: a 300-particle run passed for the 17,109-particle snapshots.
+    """
+    import shutil
+
+    import refdem.samples.snapshots as snapshots
+    from refdem.samples.snapshots import LOOSE_FILE, MASS_CONSERVING_FILES, SNAPSHOT_FILES
+
+    data = tmp_path / "data"
+    data.mkdir()
+    for name in (*MASS_CONSERVING_FILES, LOOSE_FILE, *SNAPSHOT_FILES):
+        shutil.copy(refdem.samples.snapshots._data_file(name).metadata["source"], data / name)
+    monkeypatch.setattr(snapshots, "_data_file", lambda name: refdem.io.read_npz(data / name))
+    small = ["--n", "300", "--density", "0.55", "--seed", "7", "--quiet", "--force", "--check"]
+    assert main(["generate", "--mass-conserving", "--out", str(data), *small]) == 1
+    assert "DIFFERENT from the shipped mass-conserving snapshots" in capsys.readouterr().out
+    assert main(["generate", "--out", str(data), *small, "--porosities", "0.3"]) == 1
+    assert "DIFFERENT from the shipped snapshots" in capsys.readouterr().out
+
+
+def test_the_scripts_check_into_a_temporary_folder(monkeypatch):
+    """scripts/make_*_snapshots.py --check never writes into refdem/data."""
+    import importlib.util
+    import pathlib
+
+    scripts = pathlib.Path(__file__).parents[1] / "scripts"
+    monkeypatch.syspath_prepend(str(scripts))
+    spec = importlib.util.spec_from_file_location("make_paper_snapshots",
+                                                  scripts / "make_paper_snapshots.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    calls = []
+    monkeypatch.setattr(script, "refdem_main", lambda argv: calls.append(argv) or 0)
+    assert script.generate(["--check"]) == 0
+    assert script.generate(["--mass-conserving", "--force"]) == 0
+    assert script.generate(["--out", "elsewhere", "--check"]) == 0
+    assert len(calls) == 3
+    assert calls[0][:2] == ["generate", "--out"] and calls[0][3:] == ["--check"]
+    assert pathlib.Path(calls[0][2]) != script.DATA and not pathlib.Path(calls[0][2]).exists()
+    assert calls[1] == ["generate", "--out", str(script.DATA), "--mass-conserving", "--force"]
+    assert calls[2] == ["generate", "--out", "elsewhere", "--check"]

@@ -142,6 +142,8 @@ def _run_mass_conserving(args: argparse.Namespace) -> int:
     """``refdem generate --mass-conserving``: the four grown snapshots (and ``--check``)."""
     recipe = _mass_conserving_recipe(args)
     _existing(args, list(MASS_CONSERVING_FILES))
+    # read before the run: --out may be the shipped files' own folder (with --force)
+    shipped = paper_snapshots(mass_conserving=True) if args.check else None
     timings: dict[str, float] = {}
     _, snapshots = make_mass_conserving_snapshots(
         recipe, progress=None if args.quiet else text_bar(), timings=timings)
@@ -155,8 +157,7 @@ def _run_mass_conserving(args: argparse.Namespace) -> int:
               f"{m['porosity_union_error']:.4f}), sum of spheres {m['porosity_sum']:.4f}, layer "
               f"{m['growth']['delta'] * 1e6:.4f} um, {packing.n} particles")
     print("time: " + ", ".join(f"{key} {value:.1f} s" for key, value in timings.items()))
-    if args.check:
-        shipped = paper_snapshots(mass_conserving=True)
+    if shipped is not None:
         same = len(snapshots) == len(shipped) and all(
             same_snapshot(a, b) for a, b in zip(snapshots, shipped, strict=True))
         print("identical to the shipped mass-conserving snapshots" if same else
@@ -177,6 +178,8 @@ def run(args: argparse.Namespace) -> int:
     recipe = _recipe(args)
     names = [LOOSE_FILE, *SNAPSHOT_FILES][: 1 + len(recipe["porosities"])]
     _existing(args, names)
+    # read before the run: --out may be the shipped files' own folder (with --force)
+    shipped = [paper_loose(), *paper_snapshots()] if args.check else None
     timings: dict[str, float] = {}
     recorder = (None if args.trajectory is None else DumpRecorder(
         args.trajectory, every=args.trajectory_every, overwrite=args.force))
@@ -194,8 +197,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"porosity {m['porosity']:.4f} (union {m['porosity_union']:.4f}), {packing.n} "
               f"particles, step {m['step']}")
     print("time: " + ", ".join(f"{key} {value:.1f} s" for key, value in timings.items()))
-    if args.check:
-        shipped = [paper_loose(), *paper_snapshots()]
+    if shipped is not None:
         same = len(snapshots) == 4 and all(
             a == b for a, b in zip([loose, *snapshots], shipped, strict=True))
         print("identical to the shipped snapshots" if same else
