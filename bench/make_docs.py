@@ -107,6 +107,23 @@ SECTIONS = (
      "(`refdem.solvers.affine_aggregation`), against the paper's network and the multicontact "
      "star network on the same prepared scenes, alternating in one fresh process per "
      "case (issue 9: the new model at <= 2x the paper model's cost per solve)."),
+    ("bench_exact_scale", "The exact model at scale (issue 23)",
+     "`bench/bench_exact_scale.py --baseline PATH`: the exact multicontact model "
+     "(`particle_law=\"multicontact-exact\"`, rtol 1e-6, end to end from the packing) of this "
+     "code (the matrix-free `PortOperator`, the per-geometry cached `Pattern`, the "
+     "affine-aggregation hierarchy from the block graph, the threaded products: dab64e9, "
+     "4d42e36, 40f46d5) against the code just before them (b6a7c11, a worktree), every case "
+     "in fresh processes of both codes interleaved in one run, beside the paper's network in "
+     "the same process: issue 23's targets first, then snapshot 2, random packings of 10^5 "
+     "and 10^6 particles, the sweeps on one scene (the calibration), `refdem paper`'s "
+     "study, the profile of snapshot 2 before and after, the arithmetic floor of its CG "
+     "(bytes per iteration from the arrays' `.nbytes` against a bandwidth measured in the "
+     "same process) and solver=\"petsc\"'s weak scaling. This code's `refdem/` is 40f46d5's "
+     "(the later commits in the run's HEAD touch only `refdem/cli/generate.py`). The 17k "
+     "target is met with a 7 % margin that the machine's load can take: an earlier "
+     "`--quick` run of the script at load averages 2.1-2.7 (not kept) measured 0.41 s for "
+     "this code against 0.79 s for the baseline. A single-precision cycle under the "
+     "double-precision CG was not measured in this run."),
     ("bench_samples", "Sample generation",
      "`bench/bench_samples.py`: the 17k-particle paper sample and its four hot-pressed "
      "snapshots (target <= 10 minutes)."),
