@@ -69,24 +69,46 @@ def particle_volumes(pairs, distances, radii, neck_radii, *, fill_fraction: floa
         another are counted twice; the floor keeps a strongly overlapped
         particle's body finite).
     """
-    if not (np.isfinite(fill_fraction) and 0.0 <= fill_fraction <= 1.0):
-        raise InputError(f"fill_fraction must be in [0, 1], got {fill_fraction!r}")
+    check_fill_fraction(fill_fraction)
     radii = np.asarray(radii, dtype=float)
     r_i, r_j, d, x_i, x_j = _contact_geometry(pairs, distances, radii)
     a = np.asarray(neck_radii, dtype=float)
+    return volumes_from_losses(pairs, np.column_stack(
+        volume_losses(r_i, r_j, x_i, x_j, a, fill_fraction)), radii)
+
+
+def check_fill_fraction(fill_fraction: float) -> None:
+    """Refuse a ``fill_fraction`` outside [0, 1] (:func:`particle_volumes`)."""
+    if not (np.isfinite(fill_fraction) and 0.0 <= fill_fraction <= 1.0):
+        raise InputError(f"fill_fraction must be in [0, 1], got {fill_fraction!r}")
+
+
+def volume_losses(r_i, r_j, x_i, x_j, a, fill_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """What each side of every contact loses: its cap beyond the plane less its share of the fill [m^3].
+
+    Elementwise per contact (:func:`particle_volumes` sums them per particle).
+    """
+    f = float(fill_fraction)
+    return (_cap(r_i, r_i - x_i) - f * _fill_share(r_i, x_i, a),
+            _cap(r_j, r_j - x_j) - f * _fill_share(r_j, x_j, a))
+
+
+def volumes_from_losses(pairs: np.ndarray, lost: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """:func:`particle_volumes` from the losses ``(m, 2)`` of :func:`volume_losses` [m^3]."""
     n = radii.size
     sphere = 4.0 / 3.0 * np.pi * radii**3
-    f = float(fill_fraction)
-    lost = (np.bincount(pairs[:, 0], weights=_cap(r_i, r_i - x_i) - f * _fill_share(r_i, x_i, a),
-                        minlength=n)
-            + np.bincount(pairs[:, 1], weights=_cap(r_j, r_j - x_j) - f * _fill_share(r_j, x_j, a),
-                          minlength=n))
-    return np.maximum(sphere - lost, 0.05 * sphere)
+    total = (np.bincount(pairs[:, 0], weights=lost[:, 0], minlength=n)
+             + np.bincount(pairs[:, 1], weights=lost[:, 1], minlength=n))
+    return np.maximum(sphere - total, 0.05 * sphere)
 
 
 #: Monte Carlo points of :func:`fill_return` (standard error <= 0.5 / sqrt(samples), about
 #: 0.002 on the snapshots: a body's volume to ~3e-4; 0.27 s on a snapshot) [-].
 FILL_SAMPLES = 30_000
+
+
+#: Contacts per chunk of :func:`_fill_cylinders` (its temporaries stay in the cache) [-].
+_CYLINDER_CHUNK = 1 << 16
 
 
 def _fill_cylinders(pairs, centers, radii, neck_radii):
@@ -95,8 +117,26 @@ def _fill_cylinders(pairs, centers, radii, neck_radii):
     A fill is the cylinder of radius a about the contact axis between the
     points where the two spheres' surfaces are at distance a from the axis,
     less the two spheres (MODEL.md 2; the body of
-    :func:`refdem.continuum.voxelize`'s fills).
+    :func:`refdem.continuum.voxelize`'s fills).  Elementwise per contact, by
+    chunks on every thread (the same bits as one pass).
     """
+    from ..parallel import for_chunks
+
+    m = pairs.shape[0]
+    a = np.asarray(neck_radii, dtype=float)
+    start, axis = np.empty((m, 3)), np.empty((m, 3))
+    length, has = np.empty(m), np.empty(m, dtype=bool)
+
+    def chunk(lo: int, hi: int) -> None:
+        start[lo:hi], axis[lo:hi], length[lo:hi], _, has[lo:hi] = _fill_cylinders_of(
+            pairs[lo:hi], centers, radii, a[lo:hi])
+
+    for_chunks(chunk, m, _CYLINDER_CHUNK)
+    return start, axis, length, a, has
+
+
+def _fill_cylinders_of(pairs, centers, radii, neck_radii):
+    """:func:`_fill_cylinders` of some contacts, in one pass."""
     separation = centers[pairs[:, 1]] - centers[pairs[:, 0]]
     d = np.sqrt(np.einsum("ka,ka->k", separation, separation))
     a = np.asarray(neck_radii, dtype=float)
@@ -161,12 +201,16 @@ def fill_return(centers: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
         return 1.0, 0.0
     rng = np.random.default_rng(seed)
     volume = np.where(source, np.pi * a * a * length, 0.0)  # the cylinders' volumes
+    # rng.choice(volume.size, size, p=volume / volume.sum()) with its cumulative
+    # distribution built once instead of every round (the same draws, the same bits)
+    cdf = (volume / volume.sum()).cumsum()
+    cdf /= cdf[-1]
     points = []
     kept = 0
     for _ in range(64):  # each round keeps about half of its points or more
         if kept >= samples:
             break
-        k = rng.choice(volume.size, size=2 * (samples - kept) + 64, p=volume / volume.sum())
+        k = cdf.searchsorted(rng.random(2 * (samples - kept) + 64), side="right")
         u = axis[k]
         # an orthonormal frame about each axis
         helper = np.where(np.abs(u[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])

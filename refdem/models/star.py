@@ -72,7 +72,15 @@ import functools
 import numpy as np
 
 from ..errors import InputError
-from .bodies import _cap, _contact_geometry, _fill_share, particle_volumes
+from ..parallel import for_chunks
+from .bodies import (
+    _cap,
+    _contact_geometry,
+    _fill_share,
+    check_fill_fraction,
+    volume_losses,
+    volumes_from_losses,
+)
 from .conductance import GrainBoundary, check_conductivity, fem_table, ratio_spline
 from .network import NetworkModel
 
@@ -155,6 +163,8 @@ def _port(a, r, x, conductivity, body_stiffness=1.0):
 
 
 _PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+#: Contacts per chunk of :func:`geometry` (its temporaries stay in the cache) [-].
+_CHUNK = 1 << 16
 
 
 def _moment(pairs, normal, w_i, w_j, n):
@@ -219,18 +229,30 @@ def geometry(pairs: np.ndarray, separations: np.ndarray, radii: np.ndarray,
     """
     if not (np.isfinite(body_stiffness) and body_stiffness > 0.0):
         raise InputError(f"body_stiffness must be finite and > 0, got {body_stiffness!r}")
+    check_fill_fraction(fill_fraction)
     pairs = np.asarray(pairs)
     radii = np.asarray(radii, dtype=float)
     a = np.asarray(neck_radii, dtype=float)
     separations = np.asarray(separations, dtype=float)
-    distances = np.sqrt(np.einsum("ka,ka->k", separations, separations))
-    r_i, r_j, d, x_i, x_j = _contact_geometry(pairs, distances, radii)
-    g_i, l_i = _port(a, r_i, x_i, 1.0, body_stiffness)
-    g_j, l_j = _port(a, r_j, x_j, 1.0, body_stiffness)
-    return Geometry(pairs, d, separations / d[:, None], np.column_stack([l_i, l_j]),
-                    np.column_stack([g_i, g_j]), a,
-                    body_stiffness * particle_volumes(pairs, distances, radii, a,
-                                                      fill_fraction=fill_fraction))
+    m = pairs.shape[0]
+    d, normals = np.empty(m), np.empty((m, 3))
+    arms, ports, lost = np.empty((m, 2)), np.empty((m, 2)), np.empty((m, 2))
+
+    def chunk(lo: int, hi: int) -> None:
+        # every quantity is elementwise per contact: chunks give the bits of one pass
+        sep = separations[lo:hi]
+        r_i, r_j, dd, x_i, x_j = _contact_geometry(
+            pairs[lo:hi], np.sqrt(np.einsum("ka,ka->k", sep, sep)), radii)
+        d[lo:hi] = dd
+        normals[lo:hi] = sep / dd[:, None]
+        ports[lo:hi, 0], arms[lo:hi, 0] = _port(a[lo:hi], r_i, x_i, 1.0, body_stiffness)
+        ports[lo:hi, 1], arms[lo:hi, 1] = _port(a[lo:hi], r_j, x_j, 1.0, body_stiffness)
+        lost[lo:hi, 0], lost[lo:hi, 1] = volume_losses(r_i, r_j, x_i, x_j, a[lo:hi],
+                                                       fill_fraction)
+
+    for_chunks(chunk, m, _CHUNK)
+    return Geometry(pairs, d, normals, arms, ports, a,
+                    body_stiffness * volumes_from_losses(pairs, lost, radii))
 
 
 def conductances(geo: Geometry, *, conductivity: float,
