@@ -297,6 +297,8 @@ def covered_by_spheres(points: np.ndarray, centers: np.ndarray, radii: np.ndarra
     """
     from scipy.spatial import cKDTree
 
+    from ..parallel import for_chunks, num_threads
+
     covered = np.zeros(points.shape[0], dtype=bool)
     if points.shape[0] == 0 or radii.size == 0:
         return covered
@@ -304,11 +306,26 @@ def covered_by_spheres(points: np.ndarray, centers: np.ndarray, radii: np.ndarra
     classes = np.floor(np.log2(float(np.max(radii)) / radii)).astype(np.int64)
     for c in np.unique(classes):
         members = np.flatnonzero(classes == c)
-        class_radii = radii[members]
-        found = point_tree.sparse_distance_matrix(
-            cKDTree(centers[members]), float(np.max(class_radii)), output_type="ndarray")
-        covered[found["i"][found["v"] <= class_radii[found["j"]]]] = True
+        reach = float(np.max(radii[members]))
+        # the class's spheres in one part per thread (trees built and searched in
+        # parallel); every pair is found in one part, with the same distance
+        parts: dict[int, np.ndarray] = {}
+
+        def search(lo: int, hi: int, members=members, reach=reach, parts=parts) -> None:
+            some = members[lo:hi]
+            found = point_tree.sparse_distance_matrix(cKDTree(centers[some]), reach,
+                                                      output_type="ndarray")
+            parts[lo] = found["i"][found["v"] <= radii[some][found["j"]]]
+
+        for_chunks(search, members.size, _parts(members.size, num_threads()))
+        for hit in parts.values():
+            covered[hit] = True
     return covered
+
+
+def _parts(n: int, threads: int) -> int:
+    """Items per part when ``n`` items are split among ``threads`` (one part below 2^14) [-]."""
+    return n if n < (1 << 14) else -(-n // threads)
 
 
 def _check_axis(axis: int) -> None:

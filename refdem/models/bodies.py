@@ -190,7 +190,8 @@ def fill_return(centers: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
     """
     from scipy.spatial import cKDTree
 
-    from ..geometry.packing import covered_by_spheres
+    from ..geometry.packing import _parts, covered_by_spheres
+    from ..parallel import for_chunks, num_threads
 
     centers = np.asarray(centers, dtype=float)
     radii = np.asarray(radii, dtype=float)
@@ -243,15 +244,24 @@ def fill_return(centers: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
         tree = cKDTree(x[free])
         classes = np.floor(np.log2(float(reach.max()) / reach)).astype(np.int64)
         for c in np.unique(classes):
-            members = fills[classes == c]
-            found = tree.sparse_distance_matrix(
-                cKDTree(middle[classes == c]), float(reach[classes == c].max()),
-                output_type="ndarray")
-            q, fill = found["i"], members[found["j"]]
-            offset = x[free[q]] - start[fill]
-            t = np.einsum("ka,ka->k", offset, axis[fill])
-            rho2 = np.einsum("ka,ka->k", offset, offset) - t * t
-            inside = (t >= 0.0) & (t <= length[fill]) & (rho2 <= a[fill] ** 2)
-            count += np.bincount(q[inside], minlength=free.size)
+            members, centres = fills[classes == c], middle[classes == c]
+            class_reach = float(reach[classes == c].max())
+            counts: dict[int, np.ndarray] = {}
+
+            def search(lo: int, hi: int, members=members, centres=centres,
+                       class_reach=class_reach, counts=counts) -> None:
+                # one part of the class's fills per thread: integer counts, summed exactly
+                found = tree.sparse_distance_matrix(cKDTree(centres[lo:hi]), class_reach,
+                                                    output_type="ndarray")
+                q, fill = found["i"], members[lo:hi][found["j"]]
+                offset = x[free[q]] - start[fill]
+                t = np.einsum("ka,ka->k", offset, axis[fill])
+                rho2 = np.einsum("ka,ka->k", offset, offset) - t * t
+                inside = (t >= 0.0) & (t <= length[fill]) & (rho2 <= a[fill] ** 2)
+                counts[lo] = np.bincount(q[inside], minlength=free.size)
+
+            for_chunks(search, members.size, _parts(members.size, num_threads()))
+            for part in counts.values():
+                count += part
     weight[free] /= np.maximum(count, 1.0)
     return float(np.mean(weight)), float(np.std(weight) / np.sqrt(weight.size))
