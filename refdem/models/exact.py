@@ -80,6 +80,7 @@ import scipy.sparse as sp
 from ..errors import ConvergenceError, InputError
 from ..parallel import (
     chunk_bounds,
+    for_chunks,
     one_blas_thread,
     row_block_matvec,
     sparse_kernel,
@@ -593,14 +594,22 @@ class Pattern:
         first, second = self.number[pairs[:, 0]], self.number[pairs[:, 1]]
         m = first.size
         self.length = _power_of_two(float(np.median(arms)) if m else 1.0)
-        u_i, u_j = _jump_vectors(dataclasses.replace(geo, pairs=pairs, normals=normals, arms=arms))
         index = np.int32 if 4 * count < 2**31 and 8 * m < 2**31 else np.int64
         first, second = first.astype(index), second.astype(index)
-        data = np.concatenate([u_i, u_j], axis=1).reshape(m, 2, 4)
-        del u_i, u_j
-        data[:, :, 1:] /= self.length
-        columns = np.concatenate([4 * first[:, None] + np.arange(4),
-                                  4 * second[:, None] + np.arange(4)], axis=1).astype(index)
+        # the rows of J: (u_i, u_j) of _jump_vectors with E in units of the length, and
+        # their columns; by chunks of contacts on every thread (elementwise: the same bits)
+        data, columns = np.empty((m, 2, 4)), np.empty((m, 2, 4), dtype=index)
+        four = np.arange(4, dtype=index)
+
+        def rows(lo: int, hi: int) -> None:
+            data[lo:hi, 0, 0], data[lo:hi, 1, 0] = 1.0, -1.0
+            data[lo:hi, 0, 1:] = arms[lo:hi, :1] * normals[lo:hi]
+            data[lo:hi, 1, 1:] = arms[lo:hi, 1:] * normals[lo:hi]
+            data[lo:hi, :, 1:] /= self.length
+            columns[lo:hi, 0] = 4 * first[lo:hi, None] + four
+            columns[lo:hi, 1] = 4 * second[lo:hi, None] + four
+
+        for_chunks(rows, m, _DIAGONAL_CHUNK)
         matrix = sp.csr_matrix((data.ravel(), columns.ravel(),
                                 np.arange(0, 8 * m + 1, 8, dtype=index)), shape=(m, 4 * count))
         self.jumps = Jumps(matrix, first, second)
@@ -677,9 +686,27 @@ class Pattern:
                                       shape=(columns.size, 4 * shape.count))
                 coarse = sp.csr_matrix(self.jumps.matrix @ shape.interpolation)
                 coarse.eliminate_zeros()
-                self._coarse_jumps = sp.csr_matrix(sp.vstack([coarse, extra]))
+                self._coarse_jumps = _stack_rows(coarse, extra)
                 self._empty = empty.size
         return self._hierarchy, self._coarse_jumps
+
+
+def _stack_rows(top: sp.csr_matrix, bottom: sp.csr_matrix) -> sp.csr_matrix:
+    """``sp.vstack([top, bottom])`` of two CSR matrices, by concatenating their arrays.
+
+    The same matrix, row by row in the same order (scipy's vstack converts and
+    copies: 0.5 s at 10^6 particles).
+    """
+    kind = np.promote_types(top.indices.dtype, bottom.indices.dtype)
+    if top.nnz + bottom.nnz >= np.iinfo(kind).max:
+        kind = np.dtype(np.int64)
+    out = sp.csr_matrix((np.concatenate([top.data, bottom.data]),
+                         np.concatenate([top.indices, bottom.indices]).astype(kind, copy=False),
+                         np.concatenate([top.indptr.astype(kind, copy=False),
+                                         bottom.indptr[1:].astype(kind) + top.indptr[-1]])),
+                        shape=(top.shape[0] + bottom.shape[0], top.shape[1]))
+    out.has_sorted_indices = top.has_sorted_indices and bottom.has_sorted_indices
+    return out
 
 
 class ExactAssembly(Assembly):
