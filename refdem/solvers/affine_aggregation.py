@@ -52,8 +52,8 @@ matrices, the coarsest factor) are each solve's.  The finest level enters
 by its products only (:meth:`AffineAggregationCycle.from_parts`): the exact
 model applies ``J^T K J`` with its port jumps ``J`` and never assembles its
 matrix.  The CG around the cycle is refdem's (:mod:`refdem.solvers.krylov`),
-in double precision, and so is the cycle: a single-precision cycle was
-measured and dropped (docs/performance.md, "The exact model at scale").
+in double precision, and so is the cycle (a single-precision cycle has not
+been measured: docs/performance.md, "The exact model at scale").
 """
 
 from __future__ import annotations
