@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry.contacts import Contacts
 from ..geometry.domain import describe_domain, domain_line
-from ..geometry.necks import Necks
+from ..geometry.necks import Necks, rule_name
 from ..geometry.packing import Box, Cylinder, Packing
 from ..geometry.periodic import periodic_axes
 from ..io.tables import domain_facts, provenance
@@ -268,14 +268,29 @@ class ConductivityTensor:
         return "\n".join(lines)
 
 
+def _check_prepared(prepared: Geometry, packing: Packing, neck, correction: bool) -> Geometry:
+    """``prepared`` if it is this packing's whole geometry with this neck rule and correction."""
+    if not isinstance(prepared, Geometry):
+        raise InputError(f"prepared must be a refdem.models.scene.Geometry, got "
+                         f"{type(prepared).__name__}")
+    if prepared.packing is not packing or prepared.material is not None:
+        raise InputError("prepared must be the geometry of this packing (refdem.models.scene."
+                         "geometry(packing, ...)), not of another packing or a part cut out")
+    if (prepared.necks.rule, prepared.necks.corrected) != (rule_name(neck), bool(correction)):
+        raise InputError(f"prepared was made with neck={prepared.necks.rule!r}, correction="
+                         f"{prepared.necks.corrected}; this call asks for neck="
+                         f"{rule_name(neck)!r}, correction={bool(correction)}")
+    return prepared
+
+
 def conductivity_tensor(packing: Packing, *, conductivity: float,
                         neck: str | NeckRule = "constant_volume", correction: bool = True,
                         grain_boundary: GrainBoundary | None = None,
                         particle_law: str | Callable[..., Any] | Model = "hemisphere",
                         voltage: float = DEFAULT_VOLTAGE, solver: Any = "auto",
                         rtol: float = DEFAULT_RTOL, max_iterations: int | None = None,
-                        periodic: Any = "auto", region: Box | None = None
-                        ) -> ConductivityTensor:
+                        periodic: Any = "auto", region: Box | None = None,
+                        prepared: Geometry | None = None) -> ConductivityTensor:
     """Effective conductivity along x, y and z, sharing contacts and necks (every model).
 
     Parameters
@@ -303,6 +318,13 @@ def conductivity_tensor(packing: Packing, *, conductivity: float,
         with electrodes on its planes (which cut the packing) and the necks
         (and bodies) of the whole packing (e.g. a central cube: the same length
         and the same kind of electrode along every axis).  Not with a periodic axis.
+    prepared : Geometry, optional
+        The packing's contacts and necks already computed
+        (:func:`refdem.models.scene.geometry` of this packing with this
+        ``neck`` and ``correction``, e.g. ``scene.geometry`` of a prepared
+        scene), reused with what is cached on it (the fill share, the exact
+        model's patterns): a sweep over layers or models does not recompute
+        them.  Not with a periodic axis.
 
     Returns
     -------
@@ -337,8 +359,12 @@ def conductivity_tensor(packing: Packing, *, conductivity: float,
     if any(axes):
         if region is not None:
             raise InputError("region= applies to packings without periodic axes")
+        if prepared is not None:
+            raise InputError("prepared= applies to packings without periodic axes (a periodic "
+                             "cell builds its own contacts across the faces)")
         return _periodic_tensor(packing, axes, model, neck, correction, options, begin)
-    whole = geometry(packing, neck=neck, correction=correction)
+    whole = (geometry(packing, neck=neck, correction=correction) if prepared is None
+             else _check_prepared(prepared, packing, neck, correction))
     seconds: dict[str, float] = dict(whole.seconds)
     tensor = np.full((3, 3), np.nan)
     results: dict[str, Effective] = {}

@@ -407,14 +407,18 @@ def _laws(scenes, law, calibration: Calibration, estimator: str) -> tuple[LawRes
     return tuple(out)
 
 
-def _tensor_rows(snapshots, law, ratio, *, neck, correction) -> tuple[TensorRow, ...]:
-    """kappa_zz (cylinder, inscribed box) and kappa_xx, kappa_yy (inscribed box) per sample."""
+def _tensor_rows(snapshots, scenes, law, ratio, *, neck, correction) -> tuple[TensorRow, ...]:
+    """kappa_zz (cylinder, inscribed box) and kappa_xx, kappa_yy (inscribed box) per sample.
+
+    On the samples' own geometries (``scenes``: their contacts, necks, fill shares and
+    patterns are reused, not recomputed per layer and model).
+    """
     rows = []
     layer = None if ratio is None else GrainBoundary.from_ratio(ratio)
-    for packing, row in zip(snapshots, TABLE1, strict=True):
+    for packing, scene, row in zip(snapshots, scenes, TABLE1, strict=True):
         t = conductivity_tensor(packing, conductivity=BULK_CONDUCTIVITY, neck=neck,
                                 correction=correction, particle_law=law, grain_boundary=layer,
-                                rtol=RTOL)
+                                rtol=RTOL, prepared=scene.geometry)
         r = t.results
         rows.append(TensorRow(row.sample, law.name, ratio, r["z"].value, r["z"].value_interior,
                               r["x"].value, r["x"].value_interior, r["y"].value,
@@ -443,15 +447,16 @@ def _model_study(name: str, law: Model, snapshots, scenes, *, estimator="value",
             rows = tuple(dataclasses.replace(s, kappa_gb=math.nan, rel_error=math.nan)
                          for s in _sample_rows(snapshots, scenes, no_gb, no_gb, estimator))
             if tensors:
-                extra["tensors"] = _tensor_rows(snapshots, law, None, neck=neck,
+                extra["tensors"] = _tensor_rows(snapshots, scenes, law, None, neck=neck,
                                                 correction=correction)
             return ModelStudy(name, law.name, rows, None, interior, note=str(error), **extra)
     with_gb = _solve_samples(scenes, calibration.eps_over_delta, particle_law=law)
     extra["laws"] = _laws(scenes, law, calibration, estimator)
     if tensors:
-        extra["tensors"] = (_tensor_rows(snapshots, law, None, neck=neck, correction=correction)
-                            + _tensor_rows(snapshots, law, calibration.eps_over_delta, neck=neck,
-                                           correction=correction))
+        extra["tensors"] = (_tensor_rows(snapshots, scenes, law, None, neck=neck,
+                                         correction=correction)
+                            + _tensor_rows(snapshots, scenes, law, calibration.eps_over_delta,
+                                           neck=neck, correction=correction))
     return ModelStudy(name, law.name, _sample_rows(snapshots, scenes, no_gb, with_gb, estimator),
                       calibration, interior, **extra)
 
