@@ -174,3 +174,13 @@ def test_the_coupled_affine_response_is_the_mean_field_on_a_lattice():
         deviation[cells] = np.max(np.abs(ratio[(pairs == middle).any(axis=1)] - 1))
         assert np.max(np.abs(ratio - 1)) > 1e-3  # at the faces the two differ
     assert deviation[9] < 1e-6 < 1e-5 < deviation[5]
+
+
+def test_the_snapshot_boxes_hold_as_many_spheres_as_the_page_says():
+    """docs/continuum.md's count of spheres in the snapshots' central boxes (it said 1260-2520)."""
+    import re
+
+    page = (pathlib.Path(__file__).parents[1] / "docs" / "continuum.md").read_text()
+    low, high = map(int, re.search(r"40 x 40 x 50 um box \((\d+)-(\d+) spheres", page).groups())
+    counts = [case.packing.n for case in _script().snapshot_cases()]
+    assert (min(counts), max(counts)) == (low, high)
