@@ -158,7 +158,8 @@ def ratio_curve(scene: Scene, low: float, high: float, *, tolerance: float = 1e-
     """Build the :class:`RatioCurve` of ``scene``, refining until the check error <= tolerance.
 
     Each node is an exact solve to ``rtol`` (kept well below ``tolerance``),
-    warm-started from its neighbour (the first from ``x0`` if given).
+    warm-started from its neighbour's states (:attr:`refdem.Effective.states`: the
+    potentials, and the exact model's body fields; the first from ``x0`` if given).
     ``estimator`` is the :class:`~refdem.models.results.Effective` field
     tabulated: ``"value"`` (electrode to electrode) or ``"value_interior"``.
 
@@ -182,7 +183,7 @@ def ratio_curve(scene: Scene, low: float, high: float, *, tolerance: float = 1e-
             lam = math.exp(0.5 * (a + b) + 0.5 * (b - a) * t)
             result = kappa_at_ratio(scene, lam, conductivity=conductivity,
                                     particle_law=particle_law, x0=guess, rtol=rtol)
-            guess = result.potentials
+            guess = result.states
             cache[t] = measured(result, estimator)
         return cache[t]
 
@@ -259,7 +260,7 @@ def calibrate(scene: Scene, target: float, *, low: float = 1e4, high: float = 1e
         nonlocal previous, solves
         previous = kappa_at_ratio(scene, lam, conductivity=conductivity,
                                   particle_law=particle_law,
-                                  x0=None if previous is None else previous.potentials)
+                                  x0=None if previous is None else previous.states)
         solves += 1
         return measured(previous, estimator)
 
@@ -277,15 +278,15 @@ def calibrate(scene: Scene, target: float, *, low: float = 1e4, high: float = 1e
                            xtol=1e-12, rtol=1e-12)
     lam = math.exp(root)
     at = kappa_at_ratio(scene, lam, conductivity=conductivity, particle_law=particle_law,
-                        x0=previous.potentials)
+                        x0=previous.states)
     step = 1e-4
     up = measured(kappa_at_ratio(scene, lam * math.exp(step), conductivity=conductivity,
-                                 particle_law=particle_law, x0=at.potentials), estimator)
+                                 particle_law=particle_law, x0=at.states), estimator)
     down = measured(kappa_at_ratio(scene, lam * math.exp(-step), conductivity=conductivity,
-                                   particle_law=particle_law, x0=at.potentials), estimator)
+                                   particle_law=particle_law, x0=at.states), estimator)
     sensitivity = 2 * step / (math.log(up) - math.log(down))
     paper = measured(kappa_at_ratio(scene, PAPER_EPS / PAPER_THICKNESS, conductivity=conductivity,
-                                    particle_law=particle_law, x0=at.potentials), estimator)
+                                    particle_law=particle_law, x0=at.states), estimator)
     solves += 4  # at, up, down, paper
     return Calibration(lam, lam * PAPER_THICKNESS, PAPER_THICKNESS, target,
                        measured(at, estimator),
