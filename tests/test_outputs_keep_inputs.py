@@ -6,7 +6,6 @@ work" is shown by the work's function recording its calls (none when refused).
 
 from __future__ import annotations
 
-import dataclasses
 import errno
 import os
 
@@ -18,7 +17,6 @@ from refdem.cli import trajectory as trajectory_cli
 from refdem.errors import OutputError
 from refdem.io import _output
 from refdem.io._output import check_output_folder, write_into_folder, write_outputs
-from refdem.study import paper
 
 KAPPA = 9.8e5
 
@@ -248,22 +246,6 @@ def test_generate_refuses_its_folder_before_the_hot_press(tmp_path, capsys, monk
     status, _, err = run(["generate", "--out", tmp_path / "FILE" / "sub", "--quiet"], capsys)
     assert status == 2 and "is a file, not a folder" in one_error_line(err)
     assert calls == []
-
-
-@pytest.fixture(scope="module")
-def small_study():
-    out = []
-    for overlap, row in zip((0.06, 0.1, 0.15, 0.2), paper.TABLE1, strict=True):
-        p = refdem.gallery.random_packing(300, seed=5, shape="cylinder", overlap=overlap)
-        out.append(dataclasses.replace(p, metadata=dict(p.metadata, porosity=row.porosity)))
-    return paper.run_study(out, explicit=False, ablations=False)
-
-
-@pytest.fixture
-def fake_study(monkeypatch, small_study):
-    calls = []
-    monkeypatch.setattr(paper, "run_study", lambda *a, **k: calls.append(1) or small_study)
-    return calls
 
 
 def test_paper_refuses_a_full_disk_before_the_study(tmp_path, capsys, monkeypatch, fake_study):

@@ -16,9 +16,6 @@ every input is checked unchanged after the test.
 
 from __future__ import annotations
 
-import hashlib
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -31,26 +28,6 @@ from refdem.errors import FileFormatError, InputError, NonFiniteError, RadiusErr
 # A unit conversion is one rounded multiplication of a decimal that is itself
 # rounded once: a few ulps.
 RTOL_UNIT = 1e-15
-
-
-def sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-@pytest.fixture
-def make(tmp_path):
-    """Write an input file (text or bytes) and check at the end that nothing changed it."""
-    made: dict[Path, str] = {}
-
-    def write(name: str, content: str | bytes) -> Path:
-        path = tmp_path / name
-        path.write_bytes(content.encode("utf-8") if isinstance(content, str) else content)
-        made[path] = sha256(path)
-        return path
-
-    yield write
-    for path, digest in made.items():
-        assert sha256(path) == digest, f"{path} was modified"
 
 
 def refused(error, call, message, *, path=None, line=None, column=None):

@@ -7,7 +7,6 @@ from the file's own construction, never from the CLI's earlier output.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import socket
@@ -23,7 +22,7 @@ import refdem
 from refdem.cli import main
 from refdem.data import demo_packing
 from refdem.errors import DomainError, InputError, OutputError
-from refdem.study import figures, paper
+from refdem.study import figures
 from refdem.study import report as paper_report
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -325,27 +324,6 @@ def test_export_is_all_or_nothing(tmp_path, capsys, monkeypatch):
 
 
 # --------------------------------------------------------------------------- refdem paper
-
-
-@pytest.fixture(scope="module")
-def tiny_study():
-    out = []
-    for overlap, row in zip((0.06, 0.1, 0.15, 0.2), paper.TABLE1, strict=True):
-        p = refdem.gallery.random_packing(300, seed=5, shape="cylinder", overlap=overlap)
-        out.append(dataclasses.replace(p, metadata=dict(p.metadata, porosity=row.porosity)))
-    return paper.run_study(out, explicit=False, ablations=False)
-
-
-@pytest.fixture
-def fake_study(monkeypatch, tiny_study):
-    calls = []
-
-    def run_study(*args, **kwargs):
-        calls.append(1)
-        return tiny_study
-
-    monkeypatch.setattr(paper, "run_study", run_study)
-    return calls
 
 
 def test_paper_checks_its_folder_before_the_study(tmp_path, capsys, fake_study):

@@ -9,7 +9,6 @@ The catalogue of these cases is docs/reliability.md.
 from __future__ import annotations
 
 import gzip
-import hashlib
 import io as pyio
 import os
 import stat
@@ -40,29 +39,6 @@ from refdem.errors import (
 )
 from refdem.geometry.packing import MAX_LENGTH, MIN_LENGTH, Box, Cylinder, Packing
 from refdem.io._text import decimal_or_none
-
-
-def sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-@pytest.fixture
-def make(tmp_path):
-    """Write an input file (text or bytes) and check at the end that nothing changed it."""
-    made: dict[Path, str] = {}
-
-    def write(name: str, content: str | bytes) -> Path:
-        path = tmp_path / name
-        if isinstance(content, str):
-            path.write_bytes(content.encode("utf-8"))
-        else:
-            path.write_bytes(content)
-        made[path] = sha256(path)
-        return path
-
-    yield write
-    for path, digest in made.items():
-        assert sha256(path) == digest, f"{path} was modified"
 
 
 def refused(error, call, path, *, line=None, column=None, match=None):
