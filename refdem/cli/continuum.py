@@ -28,14 +28,13 @@ import argparse
 
 from ..continuum.effective import effective_conductivity
 from ..continuum.study import resolution_study
-from ..errors import InputError, RefdemError, UnsupportedError
+from ..errors import InputError, RefdemError
 from ..geometry.domain import describe_domain
 from ..geometry.packing import Box
-from ..geometry.periodic import periodic_axes
 from ..io.tables import dumps, provenance
 from ..models.bounds import bound_warnings, porosity_bounds
 from .messages import error_line
-from .options import add_packing_options, integer, load, number, warn
+from .options import add_packing_options, integer, load, number, refuse_periodic, warn
 
 __all__ = ["add_continuum_parser", "run_continuum"]
 
@@ -75,18 +74,6 @@ def add_continuum_parser(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _refuse_periodic(packing, periodic: str) -> None:
-    if periodic not in ("auto", "none"):
-        raise InputError(f"--periodic takes 'auto' or 'none' here, got {periodic!r}")
-    axes = periodic_axes(packing, periodic)
-    if any(axes):
-        letters = "".join(a for a, p in zip("xyz", axes, strict=True) if p)
-        raise UnsupportedError(
-            f"the packing is periodic along {letters} (its box bounds say pp): the continuum "
-            "solves between electrode planes; give --periodic none to solve its box with "
-            "walls, or use 'refdem conductivity' (homogenisation)")
-
-
 def _warnings(values: dict[str, tuple[float, float]], porosity: float, conductivity: float
               ) -> tuple[dict[str, float | None], list[str]]:
     """The bounds at the voxelised solid's porosity and the lines of the values above them.
@@ -116,7 +103,7 @@ def run_continuum(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     packing, warnings, facts = load(args)
-    _refuse_periodic(packing, args.periodic)
+    refuse_periodic(packing, args.periodic, "the continuum solves between electrode planes")
     unit = facts["length_unit_factor"]
     # --box and --cylinder give the domain (load()); --region a part of it
     region = None if args.region is None else Box([v * unit for v in args.region[:3]],

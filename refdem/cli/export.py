@@ -15,12 +15,11 @@ import argparse
 from typing import Any
 
 from .. import io as refdem_io
-from ..errors import InputError, UnsupportedError
+from ..errors import InputError
 from ..geometry.domain import describe_domain, domain_line
-from ..geometry.periodic import periodic_axes
 from ..models.registry import resolve
 from .conductivity import solve
-from .options import add_packing_options, load, warn
+from .options import add_packing_options, check_between_electrodes, load, refuse_periodic, warn
 
 __all__ = ["add_parser", "run"]
 
@@ -53,16 +52,10 @@ def run(args: argparse.Namespace) -> int:
     targets = [path for path in (args.vtu, args.spice) if path is not None]
     # Refused targets cost nothing: checked before the packing is read.
     refdem_io.check_output_targets(targets, overwrite=args.overwrite, inputs=inputs)
-    if args.periodic not in ("auto", "none"):
-        raise InputError(f"--periodic takes 'auto' or 'none' here, got {args.periodic!r}")
+    check_between_electrodes(args.periodic)  # before the packing is read
     packing, warnings, facts = load(args)
-    axes = periodic_axes(packing, args.periodic)
-    if any(axes):
-        letters = "".join(a for a, p in zip("xyz", axes, strict=True) if p)
-        raise UnsupportedError(
-            f"the packing is periodic along {letters} (its box bounds say pp): export writes "
-            "the fields of a solve between electrodes; give --periodic none to solve its box "
-            "with walls, or use 'refdem conductivity' (homogenisation)")
+    refuse_periodic(packing, args.periodic,
+                    "export writes the fields of a solve between electrodes")
     result = solve(args, packing, facts)
     warnings += result.warnings
     scene = result.scene

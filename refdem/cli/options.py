@@ -25,7 +25,7 @@ import numpy as np
 from .. import io as refdem_io
 from ..data import demo_packing
 from ..data.experiment import BULK_CONDUCTIVITY
-from ..errors import DomainError, InputError
+from ..errors import DomainError, InputError, UnsupportedError
 from ..geometry.domain import describe_domain, domain_line, infer_domain, outside_domain
 from ..geometry.electrodes import layers
 from ..geometry.packing import Box, Cylinder, Packing
@@ -186,6 +186,24 @@ def add_packing_options(parser: argparse.ArgumentParser, *, files: str = "one",
                              help="a method the model accepts ('petsc': on the ranks of mpiexec)")
     solving.add_argument("--rtol", type=number, default=rtol,
                          help="target relative accuracy of kappa_eff (iterative solvers)")
+
+
+def check_between_electrodes(periodic: str) -> None:
+    """Refuse a ``--periodic`` other than 'auto' or 'none' (a command that solves between planes)."""
+    if periodic not in ("auto", "none"):
+        raise InputError(f"--periodic takes 'auto' or 'none' here, got {periodic!r}")
+
+
+def refuse_periodic(packing: Packing, periodic: str, doing: str) -> None:
+    """Refuse a periodic packing for a command that ``doing`` between electrode planes."""
+    check_between_electrodes(periodic)
+    axes = periodic_axes(packing, periodic)
+    if any(axes):
+        letters = "".join(a for a, p in zip("xyz", axes, strict=True) if p)
+        raise UnsupportedError(
+            f"the packing is periodic along {letters} (its box bounds say pp): {doing}; give "
+            "--periodic none to solve its box with walls, or use 'refdem conductivity' "
+            "(homogenisation)")
 
 
 def load(args: argparse.Namespace) -> tuple[Packing, list[str], dict[str, Any]]:
