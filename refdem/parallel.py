@@ -17,11 +17,12 @@ import functools
 import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numpy as np
 
-__all__ = ["chunk_bounds", "for_chunks", "num_threads", "row_block_matvec", "sparse_kernel",
-           "transpose_matvec"]
+__all__ = ["chunk_bounds", "for_chunks", "map_parts", "num_threads", "row_block_matvec",
+           "sparse_kernel", "transpose_matvec"]
 
 
 def num_threads() -> int:
@@ -64,6 +65,20 @@ def for_chunks(function: Callable[[int, int], None], n: int, chunk: int) -> None
     futures = [_pool(threads).submit(function, start, stop) for start, stop in bounds]
     for future in futures:
         future.result()
+
+
+def map_parts(function: Callable[[int, int], Any], n: int, *, minimum: int) -> list:
+    """``function(start, stop)`` on one contiguous part of ``range(n)`` per thread; the results.
+
+    Below ``minimum`` items (or on one thread) a single call on the whole range.
+    The results come in the parts' order; an exception in any part is raised here.
+    """
+    threads = num_threads()
+    if n < minimum or threads <= 1:
+        return [function(0, n)]
+    bounds = chunk_bounds(n, -(-n // threads))
+    futures = [_pool(len(bounds)).submit(function, start, stop) for start, stop in bounds]
+    return [future.result() for future in futures]
 
 
 def sparse_kernel(name: str) -> Callable | None:

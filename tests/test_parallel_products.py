@@ -51,3 +51,21 @@ def test_tiny_matrices_take_one_call():
     back = np.empty(2)
     transpose_matvec(sp.csr_matrix(np.ones((1, 2))))(np.array([3.0]), back)
     assert np.array_equal(back, [3.0, 3.0])
+
+
+def test_map_parts_covers_the_range_once_in_order(monkeypatch):
+    from refdem import parallel
+
+    calls = []
+
+    def part(lo, hi):
+        calls.append((lo, hi))
+        return list(range(lo, hi))
+
+    for threads, n, minimum, single in [(2, 10, 4, False), (2, 3, 4, True), (1, 10, 4, True)]:
+        monkeypatch.setenv("REFDEM_NUM_THREADS", str(threads))
+        calls.clear()
+        got = parallel.map_parts(part, n, minimum=minimum)
+        # one part per thread (the cores cap the threads), the range once and in order
+        expected = 1 if single else parallel.num_threads()
+        assert len(got) == len(calls) == expected and sum(got, []) == list(range(n))

@@ -297,7 +297,7 @@ def covered_by_spheres(points: np.ndarray, centers: np.ndarray, radii: np.ndarra
     """
     from scipy.spatial import cKDTree
 
-    from ..parallel import for_chunks, num_threads
+    from ..parallel import map_parts
 
     covered = np.zeros(points.shape[0], dtype=bool)
     if points.shape[0] == 0 or radii.size == 0:
@@ -307,25 +307,23 @@ def covered_by_spheres(points: np.ndarray, centers: np.ndarray, radii: np.ndarra
     for c in np.unique(classes):
         members = np.flatnonzero(classes == c)
         reach = float(np.max(radii[members]))
-        # the class's spheres in one part per thread (trees built and searched in
-        # parallel); every pair is found in one part, with the same distance
-        parts: dict[int, np.ndarray] = {}
 
-        def search(lo: int, hi: int, members=members, reach=reach, parts=parts) -> None:
+        def search(lo: int, hi: int, members=members, reach=reach) -> np.ndarray:
+            # the class's spheres in one part per thread (trees built and searched in
+            # parallel); every pair is found in one part, with the same distance
             some = members[lo:hi]
             found = point_tree.sparse_distance_matrix(cKDTree(centers[some]), reach,
                                                       output_type="ndarray")
-            parts[lo] = found["i"][found["v"] <= radii[some][found["j"]]]
+            return found["i"][found["v"] <= radii[some][found["j"]]]
 
-        for_chunks(search, members.size, _parts(members.size, num_threads()))
-        for hit in parts.values():
+        for hit in map_parts(search, members.size, minimum=PARALLEL_SEARCH):
             covered[hit] = True
     return covered
 
 
-def _parts(n: int, threads: int) -> int:
-    """Items per part when ``n`` items are split among ``threads`` (one part below 2^14) [-]."""
-    return n if n < (1 << 14) else -(-n // threads)
+#: Spheres (or fills) of a size class from which its tree search is split among the
+#: threads (:func:`covered_by_spheres`, :func:`refdem.models.bodies.fill_return`) [-].
+PARALLEL_SEARCH = 1 << 14
 
 
 def _check_axis(axis: int) -> None:

@@ -190,8 +190,8 @@ def fill_return(centers: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
     """
     from scipy.spatial import cKDTree
 
-    from ..geometry.packing import _parts, covered_by_spheres
-    from ..parallel import for_chunks, num_threads
+    from ..geometry.packing import PARALLEL_SEARCH, covered_by_spheres
+    from ..parallel import map_parts
 
     centers = np.asarray(centers, dtype=float)
     radii = np.asarray(radii, dtype=float)
@@ -246,10 +246,9 @@ def fill_return(centers: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
         for c in np.unique(classes):
             members, centres = fills[classes == c], middle[classes == c]
             class_reach = float(reach[classes == c].max())
-            counts: dict[int, np.ndarray] = {}
 
             def search(lo: int, hi: int, members=members, centres=centres,
-                       class_reach=class_reach, counts=counts) -> None:
+                       class_reach=class_reach) -> np.ndarray:
                 # one part of the class's fills per thread: integer counts, summed exactly
                 found = tree.sparse_distance_matrix(cKDTree(centres[lo:hi]), class_reach,
                                                     output_type="ndarray")
@@ -258,10 +257,9 @@ def fill_return(centers: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
                 t = np.einsum("ka,ka->k", offset, axis[fill])
                 rho2 = np.einsum("ka,ka->k", offset, offset) - t * t
                 inside = (t >= 0.0) & (t <= length[fill]) & (rho2 <= a[fill] ** 2)
-                counts[lo] = np.bincount(q[inside], minlength=free.size)
+                return np.bincount(q[inside], minlength=free.size)
 
-            for_chunks(search, members.size, _parts(members.size, num_threads()))
-            for part in counts.values():
+            for part in map_parts(search, members.size, minimum=PARALLEL_SEARCH):
                 count += part
     weight[free] /= np.maximum(count, 1.0)
     return float(np.mean(weight)), float(np.std(weight) / np.sqrt(weight.size))
