@@ -90,5 +90,5 @@ def test_the_same_numbers_on_one_thread_and_on_two(packing, monkeypatch):
         monkeypatch.setenv("REFDEM_NUM_THREADS", threads)
         exact.clear_cache()
         results.append(_solve(scene, rtol=1e-6))
-    assert exact.pattern(scene, exact.ExactModel()).jumps.matrix.nnz >= exact._THREAD_ENTRIES
+    assert exact.pattern(scene, exact.ExactModel()).jumps.matrix.nnz >= exact.THREAD_ENTRIES
     _same(*results)

@@ -395,11 +395,9 @@ def block_system(scene: Scene, *, bodies: multicontact.Geometry, kappa: float,
 
 #: Patterns kept per geometry (the latest scenes; one is what a sweep reuses) [-].
 PATTERNS_PER_GEOMETRY = 2
-#: Products with fewer stored entries run in one thread (the port-jump matrix of the
-#: 17k-particle snapshot has 4.4e5 and runs in one) [-].
-_THREAD_ENTRIES = THREAD_ENTRIES
-#: Contacts per chunk of :meth:`PortOperator.diagonal_blocks` (bounds its temporaries) [-].
-_DIAGONAL_CHUNK = 1 << 17
+#: Contacts per chunk of the per-contact passes (:meth:`PortOperator.diagonal_blocks`, the
+#: rows of the port jumps in :class:`Pattern`; bounds their temporaries) [-].
+_CONTACT_CHUNK = 1 << 17
 #: The upper triangle of a 4 x 4 block, rows and columns.
 _UPPER = np.triu_indices(4)
 
@@ -518,7 +516,7 @@ class PortOperator:
         u = jumps.matrix.data.reshape(-1, 4)
         blocks = jumps.end_blocks()
         upper = np.zeros((nb, 10))
-        for lo, hi in chunk_bounds(m, _DIAGONAL_CHUNK):
+        for lo, hi in chunk_bounds(m, _CONTACT_CHUNK):
             ends = u[2 * lo:2 * hi]
             products = ends[:, _UPPER[0]] * ends[:, _UPPER[1]]
             weights = np.repeat(self.k[lo:hi].astype(float), 2)
@@ -559,8 +557,10 @@ class Jumps:
     second: np.ndarray
 
     def __post_init__(self) -> None:
-        self.gather = row_block_matvec(self.matrix, minimum=_THREAD_ENTRIES)
-        self.scatter = transpose_matvec(self.matrix, minimum=_THREAD_ENTRIES)
+        # the products of every level thread from the same size (the port-jump matrix
+        # of the 17k-particle snapshot has 4.4e5 stored entries and runs in one thread)
+        self.gather = row_block_matvec(self.matrix, minimum=THREAD_ENTRIES)
+        self.scatter = transpose_matvec(self.matrix, minimum=THREAD_ENTRIES)
 
     def end_blocks(self) -> np.ndarray:
         """The block of every contact end, ``2 k``: the first particle's, ``2 k + 1``: the second's."""
@@ -609,7 +609,7 @@ class Pattern:
             columns[lo:hi, 0] = 4 * first[lo:hi, None] + four
             columns[lo:hi, 1] = 4 * second[lo:hi, None] + four
 
-        for_chunks(rows, m, _DIAGONAL_CHUNK)
+        for_chunks(rows, m, _CONTACT_CHUNK)
         matrix = sp.csr_matrix((data.ravel(), columns.ravel(),
                                 np.arange(0, 8 * m + 1, 8, dtype=index)), shape=(m, 4 * count))
         self.jumps = Jumps(matrix, first, second)
