@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["chunk_bounds", "for_chunks", "map_parts", "num_threads", "row_block_matvec",
-           "sparse_kernel", "transpose_matvec"]
+__all__ = ["chunk_bounds", "csc_scatter", "for_chunks", "map_parts", "num_threads",
+           "row_block_matvec", "sparse_kernel", "transpose_matvec"]
 
 
 def num_threads() -> int:
@@ -88,6 +88,22 @@ def sparse_kernel(name: str) -> Callable | None:
     except ImportError:  # pragma: no cover - a scipy without its private kernels
         return None
     return getattr(_sparsetools, name, None)
+
+
+_CSC_MATVECS = sparse_kernel("csc_matvecs")
+
+
+def csc_scatter(rows: int, columns: int, width: int, pointers: np.ndarray, indices: np.ndarray,
+                weights: np.ndarray, values: np.ndarray, out: np.ndarray) -> None:
+    """``out += C values`` for the CSC matrix ``C`` (rows x columns) and ``values`` (columns x width).
+
+    scipy's compiled kernel, one thread, the columns in order (no temporary).
+    """
+    if _CSC_MATVECS is None:  # pragma: no cover - a scipy without its private kernels
+        import scipy.sparse as sp
+        out += sp.csc_matrix((weights, indices, pointers), shape=(rows, columns)) @ values
+        return
+    _CSC_MATVECS(rows, columns, width, pointers, indices, weights, values.ravel(), out.ravel())
 
 
 def _csr_part(matrix, lo: int, hi: int) -> tuple:

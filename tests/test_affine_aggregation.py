@@ -189,8 +189,8 @@ def test_the_port_operator_is_the_assembled_matrix():
 
 def test_the_models_matrix_free_cycle_is_the_reference_cycle():
     # ExactAssembly.cycle (the hierarchy cached from the block graph, the finest level by its
-    # products, the first coarse matrix as W^T W) is the cycle of the assembled padded matrix;
-    # 8,000 particles for two levels above the dense one.
+    # products, the first coarse matrix assembled contact by contact) is the cycle of the
+    # assembled padded matrix; 8,000 particles for two levels above the dense one.
     packing = refdem.gallery.random_packing(8000, seed=3)
     for grain_boundary in (None, refdem.GrainBoundary(thickness=1e-7, factor=0.3)):
         scene, reference, assembly = _assemblies(packing, grain_boundary=grain_boundary)
@@ -201,7 +201,7 @@ def test_the_models_matrix_free_cycle_is_the_reference_cycle():
         assert fast.sizes == slow.sizes and len(fast.levels) >= 2
         for mine, theirs in zip(fast.hierarchy.shapes, slow.hierarchy.shapes, strict=True):
             assert np.array_equal(mine.labels, theirs.labels)
-        assert (fast.levels[1].matrix != fast.levels[1].matrix.T).nnz == 0  # W^T W
+        assert (fast.levels[1].matrix != fast.levels[1].matrix.T).nnz == 0  # to the bit
         rng = np.random.default_rng(0)
         for _ in range(3):
             r = rng.normal(size=reference.fixed.size)

@@ -80,10 +80,10 @@ import scipy.sparse as sp
 from ..errors import ConvergenceError, InputError
 from ..parallel import (
     chunk_bounds,
+    csc_scatter,
     for_chunks,
     one_blas_thread,
     row_block_matvec,
-    sparse_kernel,
     transpose_matvec,
 )
 from ..solvers.affine_aggregation import (
@@ -97,6 +97,7 @@ from ..solvers.affine_aggregation import (
 from ..solvers.check import SolutionCheck
 from ..solvers.explicit import ExplicitOptions
 from ..solvers.forms import ElectrodeForms
+from ..solvers.port_galerkin import PortGalerkin
 from ..solvers.registry import SOLVERS, Problem, SolverReport, _pcg
 from . import star as multicontact
 from .base import Assembly, Model, PeriodicSystem, stage_seconds, start_states
@@ -440,18 +441,6 @@ def pattern(scene: Scene, model: ExactModel) -> Pattern:
     return built
 
 
-_CSC_MATVECS = sparse_kernel("csc_matvecs")
-
-
-def _scatter_rows(rows: int, columns: int, width: int, pointers: np.ndarray, indices: np.ndarray,
-                  weights: np.ndarray, values: np.ndarray, out: np.ndarray) -> None:
-    """``out += C values`` for the CSC matrix ``C`` (rows x columns) and ``values`` (columns x width)."""
-    if _CSC_MATVECS is None:  # pragma: no cover - a scipy without its private kernels
-        out += sp.csc_matrix((weights, indices, pointers), shape=(rows, columns)) @ values
-        return
-    _CSC_MATVECS(rows, columns, width, pointers, indices, weights, values.ravel(), out.ravel())
-
-
 def _power_of_two(value: float) -> float:
     if not (np.isfinite(value) and value > 0):
         return 1.0
@@ -521,7 +510,7 @@ class PortOperator:
             products = ends[:, _UPPER[0]] * ends[:, _UPPER[1]]
             weights = np.repeat(self.k[lo:hi].astype(float), 2)
             pointers = np.arange(2 * (hi - lo) + 1, dtype=blocks.dtype)
-            _scatter_rows(nb, 2 * (hi - lo), 10, pointers, blocks[2 * lo:2 * hi], weights,
+            csc_scatter(nb, 2 * (hi - lo), 10, pointers, blocks[2 * lo:2 * hi], weights,
                           products, upper)
         out = np.empty((nb, 4, 4))
         out[:, _UPPER[0], _UPPER[1]] = upper
@@ -574,8 +563,8 @@ class Pattern:
     unknowns in units of a power-of-two length ``ell``: the system is ``S A
     S`` with ``S = diag(1, 1/ell, 1/ell, 1/ell)`` per particle, exact in
     floating point, and its 4 x 4 blocks of one order of magnitude), the
-    electrodes' rows, the affine-aggregation hierarchy with its first coarse
-    jump matrix ``J T`` (built on the first iterative solve) and, per body
+    electrodes' rows, the affine-aggregation hierarchy with the slots of its
+    first coarse matrix (built on the first iterative solve) and, per body
     stiffness, the ports and bodies.  :func:`pattern` caches it per geometry.
     """
 
@@ -627,8 +616,7 @@ class Pattern:
         # contact (a scene's pairs are distinct)
         self.nonzeros = 16 * (count + 2 * m)
         self._hierarchy: AffineHierarchy | None = None
-        self._coarse_jumps: sp.csr_matrix | None = None
-        self._empty = 0
+        self._galerkin: PortGalerkin | None = None
 
     @property
     def positions(self) -> np.ndarray:
@@ -657,15 +645,13 @@ class Pattern:
         self.bodies[beta] = (geo.ports[self.contacts], volumes, geo.volumes)
         return geo
 
-    def hierarchy(self) -> tuple[AffineHierarchy, sp.csr_matrix | None]:
-        """The affine-aggregation hierarchy and the first coarse level's jumps (built once).
+    def hierarchy(self) -> tuple[AffineHierarchy, PortGalerkin | None]:
+        """The affine-aggregation hierarchy and its first coarse level's assembly (built once).
 
-        The coarse jumps are ``J T`` (a row per contact: its jump in the
-        aggregates' affine fields) followed by three rows per aggregate for its
-        bodies' ``E`` and one per aggregate of fixed ``V`` only, so that with
-        rows scaled by the square roots of ``K``, the bodies and 1, ``W^T W``
-        is the first coarse matrix ``T^T A T`` with its decoupled identity rows
-        (:meth:`ExactAssembly.cycle`), symmetric by construction.
+        The second is a :class:`~refdem.solvers.port_galerkin.PortGalerkin`:
+        the slots of every contact's blocks in the first coarse matrix ``T^T A
+        T``, which each solve fills with its conductances and bodies
+        (:meth:`ExactAssembly.cycle`).
         """
         if self._hierarchy is None:
             count, first, second = self.count, self.jumps.first, self.jumps.second
@@ -675,38 +661,14 @@ class Pattern:
                                   shape=(count, count))
             keep = (~self.fixed).reshape(-1, 4).astype(float)
             self._hierarchy = hierarchy(graph, self.centres / self.length, keep)
+            del graph
             if self._hierarchy.shapes:
                 shape = self._hierarchy.shapes[0]
                 below = (self._hierarchy.shapes[1].keep if len(self._hierarchy.shapes) > 1
                          else self._hierarchy.coarsest_keep)
-                empty = np.flatnonzero(below[:, 0] == 0)
-                columns = np.concatenate([(4 * np.arange(shape.count)[:, None]
-                                           + np.arange(1, 4)).ravel(), 4 * empty])
-                extra = sp.csr_matrix((np.ones(columns.size), columns, np.arange(columns.size + 1)),
-                                      shape=(columns.size, 4 * shape.count))
-                coarse = sp.csr_matrix(self.jumps.matrix @ shape.interpolation)
-                coarse.eliminate_zeros()
-                self._coarse_jumps = _stack_rows(coarse, extra)
-                self._empty = empty.size
-        return self._hierarchy, self._coarse_jumps
-
-
-def _stack_rows(top: sp.csr_matrix, bottom: sp.csr_matrix) -> sp.csr_matrix:
-    """``sp.vstack([top, bottom])`` of two CSR matrices, by concatenating their arrays.
-
-    The same matrix, row by row in the same order (scipy's vstack converts and
-    copies: 0.5 s at 10^6 particles).
-    """
-    kind = np.promote_types(top.indices.dtype, bottom.indices.dtype)
-    if top.nnz + bottom.nnz >= np.iinfo(kind).max:
-        kind = np.dtype(np.int64)
-    out = sp.csr_matrix((np.concatenate([top.data, bottom.data]),
-                         np.concatenate([top.indices, bottom.indices]).astype(kind, copy=False),
-                         np.concatenate([top.indptr.astype(kind, copy=False),
-                                         bottom.indptr[1:].astype(kind) + top.indptr[-1]])),
-                        shape=(top.shape[0] + bottom.shape[0], top.shape[1]))
-    out.has_sorted_indices = top.has_sorted_indices and bottom.has_sorted_indices
-    return out
+                ends = self.jumps.matrix.data.reshape(-1, 2, 4)
+                self._galerkin = PortGalerkin(shape, shape.graph, ends, first, second, below)
+        return self._hierarchy, self._galerkin
 
 
 class ExactAssembly(Assembly):
@@ -807,23 +769,14 @@ class ExactAssembly(Assembly):
         """The affine-aggregation V-cycle of this system (the pattern's hierarchy, these values).
 
         The finest level is :attr:`full` by its products; the first coarse
-        matrix is ``W^T W`` with ``W`` the pattern's coarse jumps
-        (:meth:`Pattern.hierarchy`) with their rows scaled by ``sqrt(K)``, by
-        the square roots of the aggregates' bodies and by 1.
+        matrix ``T^T A T`` is assembled contact by contact into the slots the
+        pattern found (:meth:`Pattern.hierarchy`,
+        :class:`~refdem.solvers.port_galerkin.PortGalerkin`), symmetric to the bit.
         """
         a = self.pattern
         with one_blas_thread():
-            shape, coarse_jumps = a.hierarchy()
-            galerkin = None
-            if shape.shapes:
-                labels, count = shape.shapes[0].labels, shape.shapes[0].count
-                bodies = np.column_stack([np.bincount(labels, weights=self.body_terms[d::4],
-                                                      minlength=count) for d in range(1, 4)])
-                weights = np.sqrt(np.concatenate([self.k_c, bodies.ravel(), np.ones(a._empty)]))
-                scaled = sp.csr_matrix((coarse_jumps.data * np.repeat(weights, np.diff(
-                    coarse_jumps.indptr)), coarse_jumps.indices, coarse_jumps.indptr),
-                    shape=coarse_jumps.shape)
-                galerkin = scaled.T.tocsr() @ scaled
+            shape, contacts = a.hierarchy()
+            galerkin = None if contacts is None else contacts(self.k_c, self.body_terms)
             return AffineAggregationCycle.from_parts(
                 shape, self.full, self.padded.diagonal_blocks(), galerkin,
                 finest=None if shape.shapes else self.padded.assembled())

@@ -168,6 +168,9 @@ class Shape:
         ``P`` (4 nb x 4 count), one block ``T_i`` at ``(i, labels[i])``.
     restriction : scipy.sparse.csr_matrix
         ``P^T``.
+    graph : scipy.sparse.csr_matrix
+        The block pattern of the next level (count x count, canonical, ones):
+        ``L^T G L`` of this level's pattern ``G`` and aggregates ``L``.
     """
 
     labels: np.ndarray
@@ -176,6 +179,7 @@ class Shape:
     offsets: np.ndarray
     interpolation: sp.csr_matrix
     restriction: sp.csr_matrix
+    graph: sp.csr_matrix
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -236,10 +240,10 @@ def hierarchy(graph: sp.spmatrix, centres: np.ndarray, keep: np.ndarray, *,
                                       shape=(4 * nb, 4 * count)).tocsr()
         del blocks
         interpolation.eliminate_zeros()
-        shapes.append(Shape(labels, count, keep, offsets, interpolation,
-                            interpolation.T.tocsr()))
         indicator = sp.csr_matrix((np.ones(nb), labels, np.arange(nb + 1)), shape=(nb, count))
         current = _pattern(indicator.T @ current @ indicator)
+        shapes.append(Shape(labels, count, keep, offsets, interpolation,
+                            interpolation.T.tocsr(), current))
         next_keep = np.ones((count, 4))
         next_keep[:, 0] = np.bincount(labels, weights=keep[:, 0], minlength=count) > 0
         centres, keep = coarse_centres, next_keep

@@ -1,0 +1,102 @@
+"""The first coarse matrix assembled contact by contact (refdem.solvers.port_galerkin).
+
+The reference is the formula itself by sparse products: ``P^T (J^T diag(K)
+J + diag(b)) P`` with the level's interpolation ``P``, plus the identity on
+the ``V`` of the aggregates of fixed unknowns only; and, independently of
+the exact model's matrices, the block system of ``block_system`` (4 x 4
+blocks summed contact by contact) restricted by the same ``P``.
+"""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from numpy.testing import assert_allclose
+
+import refdem
+from refdem.models import exact as multicontact_exact
+from refdem.solvers.port_galerkin import PortGalerkin
+
+#: Relative round-off of two summation orders of the same sums (tens of terms) [-].
+SUMS = 1e-13
+
+
+def _reference(assembly, shape, below):
+    """``P^T A P`` + identity rows, by scipy's products of the assembled operator."""
+    a = assembly.full.assembled()
+    coarse = shape.restriction @ a @ shape.interpolation
+    empty = (below[:, 0] == 0).astype(float)
+    decoupled = np.zeros((below.shape[0], 4))
+    decoupled[:, 0] = empty
+    return sp.csr_matrix(coarse + sp.diags(decoupled.ravel())), empty
+
+
+@pytest.mark.parametrize("seed, grain_boundary", [
+    (2, None), (5, refdem.GrainBoundary(thickness=2e-7, factor=0.2))])
+def test_the_contact_assembly_is_the_galerkin_product(seed, grain_boundary):
+    scene = refdem.prepare(refdem.gallery.random_packing(6000, seed=seed))
+    assembly = multicontact_exact.ExactModel().assemble(
+        scene, conductivity=3.0e5, grain_boundary=grain_boundary, voltage=1.0)
+    shapes, contacts = assembly.pattern.hierarchy()
+    shape = shapes.shapes[0]
+    below = shapes.shapes[1].keep if len(shapes.shapes) > 1 else shapes.coarsest_keep
+    mine = contacts(assembly.k_c, assembly.body_terms)
+    expected, empty = _reference(assembly, shape, below)
+    # the cases the assembly tells apart all occur: contacts within one aggregate and
+    # between two, fixed particles, aggregates of fixed V only
+    labels = shape.labels
+    inside = labels[assembly.pattern.jumps.first] == labels[assembly.pattern.jumps.second]
+    assert 0 < inside.sum() < inside.size
+    assert empty.sum() > 0 and assembly.pattern.fixed.any()
+    assert_allclose(mine.toarray(), expected.toarray(), rtol=0,
+                    atol=SUMS * np.abs(expected).max())
+    assert (mine != mine.T).nnz == 0  # symmetric to the bit
+    assert mine.has_sorted_indices
+    # no stored entry the product does not have (zeros eliminated)
+    assert (abs(mine) > 0).nnz == mine.nnz
+    assert set(zip(*mine.nonzero(), strict=True)) <= set(zip(*expected.nonzero(), strict=True))
+
+
+def test_the_contact_assembly_restricts_the_block_systems_matrix():
+    # against the reference assembly of block_system (no port-jump matrix involved): the
+    # first coarse matrix of the pattern's units is S P^T A S P with S = diag(1, 1/ell, ...)
+    packing = refdem.gallery.random_packing(2500, seed=8)
+    scene = refdem.prepare(packing)
+    model = multicontact_exact.ExactModel()
+    system = multicontact_exact.block_system(scene, bodies=model.bodies(scene.geometry),
+                                             kappa=7.0e5, grain_boundary=None, voltage=1.0)
+    assembly = model.assemble(scene, conductivity=7.0e5, grain_boundary=None, voltage=1.0)
+    pattern = assembly.pattern
+    shapes, contacts = pattern.hierarchy()
+    shape = shapes.shapes[0]
+    below = shapes.shapes[1].keep if len(shapes.shapes) > 1 else shapes.coarsest_keep
+    scale = sp.diags(pattern.unscaled(np.ones(pattern.fixed.size)))
+    fine = scale @ system.full.tocsr() @ scale
+    empty = np.zeros((below.shape[0], 4))
+    empty[:, 0] = below[:, 0] == 0
+    expected = (shape.restriction @ fine @ shape.interpolation + sp.diags(empty.ravel())).toarray()
+    assert_allclose(contacts(assembly.k_c, assembly.body_terms).toarray(), expected, rtol=0,
+                    atol=SUMS * np.abs(expected).max())
+
+
+def test_bodies_on_the_potentials_are_refused():
+    scene = refdem.prepare(refdem.gallery.random_packing(1500, seed=1))
+    assembly = multicontact_exact.ExactModel().assemble(scene, conductivity=1.0,
+                                                        grain_boundary=None, voltage=1.0)
+    _, contacts = assembly.pattern.hierarchy()
+    bodies = assembly.body_terms.copy()
+    bodies[0] = 1.0
+    with pytest.raises(ValueError, match="zero on the V unknowns"):
+        contacts(assembly.k_c, bodies)
+
+
+def test_a_contact_outside_the_coarse_pattern_is_refused():
+    scene = refdem.prepare(refdem.gallery.random_packing(1500, seed=1))
+    assembly = multicontact_exact.ExactModel().assemble(scene, conductivity=1.0,
+                                                        grain_boundary=None, voltage=1.0)
+    shapes, contacts = assembly.pattern.hierarchy()
+    shape = shapes.shapes[0]
+    count = shape.count
+    diagonal_only = sp.identity(count, format="csr")
+    with pytest.raises(ValueError, match="coarse pattern does not"):
+        PortGalerkin(shape, diagonal_only, contacts.ends, contacts.first, contacts.second,
+                     np.ones((count, 4)))
