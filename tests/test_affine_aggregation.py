@@ -239,3 +239,33 @@ def test_cg_meets_rtol_with_a_grain_boundary_and_a_warm_start():
             assert abs(result.current / direct.current - 1) <= rtol
             assert result.solver.error_estimate <= rtol
         assert warm.solver.iterations < cold.solver.iterations
+
+
+@pytest.mark.parametrize("entries", [7, 100, 1 << 30])
+def test_chunked_products_are_scipys_bit_for_bit(monkeypatch, entries):
+    # _product cuts the left factor into chunks of rows to bound scipy's allocation; every
+    # row of a product depends on that row alone, so data, indices and pointers are scipy's
+    monkeypatch.setattr(affine_aggregation, "_PRODUCT_ENTRIES", entries)
+    rng = np.random.default_rng(4)
+    a = sp.random(300, 200, density=0.05, format="csr", random_state=rng)
+    b = sp.random(200, 150, density=0.05, format="csr", random_state=rng)
+    mine, theirs = affine_aggregation._product(a, b), sp.csr_matrix(a @ b)
+    assert mine.nnz == theirs.nnz and mine.shape == theirs.shape
+    for name in ("data", "indices", "indptr"):
+        assert np.array_equal(getattr(mine, name), getattr(theirs, name)[:theirs.nnz]
+                              if name != "indptr" else theirs.indptr)
+    assert mine.data.size == mine.nnz  # no over-allocation kept
+
+
+def test_the_cycle_restricts_with_the_interpolation_transposed():
+    packing = refdem.gallery.random_packing(400, seed=1, overlap=0.1)
+    matrix, fixed, centres = _exact_system(packing)
+    cycle = AffineAggregationCycle(matrix, centres, fixed=fixed, coarsest=40)
+    rng = np.random.default_rng(2)
+    for level, shape in zip(cycle.levels, cycle.hierarchy.shapes, strict=True):
+        x = rng.normal(size=shape.interpolation.shape[0])
+        out = np.empty(shape.interpolation.shape[1])
+        level.restriction(x, out)
+        expected = shape.interpolation.T @ x
+        assert_allclose(out, expected, rtol=0, atol=1e-14 * np.abs(expected).max())
+        assert (shape.restriction != shape.interpolation.T).nnz == 0

@@ -65,7 +65,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from ..parallel import row_block_matvec, sparse_kernel
+from ..parallel import row_block_matvec, sparse_kernel, transpose_matvec
 from .aggregation import aggregates
 
 __all__ = ["AffineAggregationCycle", "AffineHierarchy", "COARSEST", "CORRECTION_SCALE", "DAMPING",
@@ -79,6 +79,8 @@ DAMPING = 0.9
 CORRECTION_SCALE = 1.5
 #: Stop coarsening when a level keeps more than this fraction of its blocks [-].
 MIN_REDUCTION = 0.8
+#: Stored entries of a product's left factor per chunk (:func:`_product`) [-].
+_PRODUCT_ENTRIES = 1 << 21
 #: Blocks inverted at a time by the smoother's set-up (bounds its temporaries) [-].
 _CHUNK = 1 << 16
 #: Products with fewer stored entries run in one thread: below, waking a second one costs
@@ -166,8 +168,6 @@ class Shape:
         with ``k`` the block's ``keep`` of ``V``.
     interpolation : scipy.sparse.csr_matrix
         ``P`` (4 nb x 4 count), one block ``T_i`` at ``(i, labels[i])``.
-    restriction : scipy.sparse.csr_matrix
-        ``P^T``.
     graph : scipy.sparse.csr_matrix
         The block pattern of the next level (count x count, canonical, ones):
         ``L^T G L`` of this level's pattern ``G`` and aggregates ``L``.
@@ -178,8 +178,12 @@ class Shape:
     keep: np.ndarray
     offsets: np.ndarray
     interpolation: sp.csr_matrix
-    restriction: sp.csr_matrix
     graph: sp.csr_matrix
+
+    @property
+    def restriction(self) -> sp.csr_matrix:
+        """``P^T`` as a CSR matrix, formed on demand (the cycle restricts with ``P`` itself)."""
+        return self.interpolation.T.tocsr()
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -241,9 +245,8 @@ def hierarchy(graph: sp.spmatrix, centres: np.ndarray, keep: np.ndarray, *,
         del blocks
         interpolation.eliminate_zeros()
         indicator = sp.csr_matrix((np.ones(nb), labels, np.arange(nb + 1)), shape=(nb, count))
-        current = _pattern(indicator.T @ current @ indicator)
-        shapes.append(Shape(labels, count, keep, offsets, interpolation,
-                            interpolation.T.tocsr(), current))
+        current = _pattern(_product(indicator.T.tocsr(), _product(current, indicator)))
+        shapes.append(Shape(labels, count, keep, offsets, interpolation, current))
         next_keep = np.ones((count, 4))
         next_keep[:, 0] = np.bincount(labels, weights=keep[:, 0], minlength=count) > 0
         centres, keep = coarse_centres, next_keep
@@ -267,6 +270,36 @@ def _add_block_product(matrix: sp.bsr_matrix, x: np.ndarray, out: np.ndarray) ->
     rows, cols = matrix.blocksize
     _BSR_MATVEC(matrix.shape[0] // rows, matrix.shape[1] // cols, rows, cols, matrix.indptr,
                 matrix.indices, matrix.data.ravel(), x, out)
+
+
+def _product(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
+    """``a @ b`` for CSR matrices by chunks of rows of ``a``: the same entries in the same order.
+
+    scipy allocates a product for an upper bound of its entries (``b``'s row
+    lengths summed over ``a``'s entries, several times the true count here)
+    and keeps that allocation; by chunks the bound is a chunk's, and the
+    parts are copied to their size.  Each row of a product depends on that
+    row of ``a`` alone, so the result is scipy's bit for bit.
+    """
+    a, b = sp.csr_matrix(a), sp.csr_matrix(b)
+    if a.nnz <= _PRODUCT_ENTRIES:
+        out = sp.csr_matrix(a @ b)
+        return sp.csr_matrix((out.data[:out.nnz].copy(), out.indices[:out.nnz].copy(), out.indptr),
+                             shape=out.shape)
+    rows = max(1, int(a.shape[0] * _PRODUCT_ENTRIES // a.nnz))
+    data, indices, counts = [], [], []
+    for lo in range(0, a.shape[0], rows):
+        part = sp.csr_matrix(a[lo:lo + rows] @ b)
+        data.append(part.data[:part.nnz].copy())
+        indices.append(part.indices[:part.nnz].copy())
+        counts.append(np.diff(part.indptr))
+        del part
+    nnz = sum(piece.size for piece in data)
+    kind = np.int32 if max(nnz, a.shape[0], b.shape[1]) < 2**31 else np.int64
+    indptr = np.zeros(a.shape[0] + 1, dtype=kind)
+    np.cumsum(np.concatenate(counts), out=indptr[1:])
+    return sp.csr_matrix((np.concatenate(data), np.concatenate(indices).astype(kind, copy=False),
+                          indptr), shape=(a.shape[0], b.shape[1]))
 
 
 def _symmetric(matrix: sp.spmatrix) -> sp.csr_matrix:
@@ -348,8 +381,9 @@ class AffineAggregationCycle:
         galerkin = None
         if shape.shapes:
             below = shape.shapes[1].keep if len(shape.shapes) > 1 else shape.coarsest_keep
-            galerkin = _decoupled(_symmetric(shape.shapes[0].restriction
-                                             @ (csr @ shape.shapes[0].interpolation)), below)
+            first = shape.shapes[0]
+            galerkin = _decoupled(_symmetric(_product(first.restriction,
+                                                      _product(csr, first.interpolation))), below)
         self._build(shape, row_block_matvec(csr, minimum=THREAD_ENTRIES), diagonal_blocks(csr), galerkin, csr,
                     damping=damping, scale=scale)
 
@@ -406,15 +440,15 @@ class AffineAggregationCycle:
             else:
                 matrix, blocks = current, diagonal_blocks(current)
                 level_product = row_block_matvec(current, minimum=THREAD_ENTRIES)
-                current = _decoupled(_symmetric(level.restriction @ (current @ level.interpolation)),
-                                     below)
+                current = _decoupled(_symmetric(_product(
+                    level.restriction, _product(current, level.interpolation))), below)
             buffers = (*(np.empty(4 * nb) for _ in range(3)), np.empty(4 * level.count))
             smoothing = _block_diagonal(_smoother(blocks, level.keep, omega))
             del blocks
             self.levels.append(_Level(level_product, smoothing,
                                       row_block_matvec(level.interpolation,
                                                        minimum=THREAD_ENTRIES),
-                                      row_block_matvec(level.restriction,
+                                      transpose_matvec(level.interpolation,
                                                        minimum=THREAD_ENTRIES), matrix, buffers))
         self.coarsest = current
         try:

@@ -75,15 +75,16 @@ class PortGalerkin:
             .astype(self.index)
         if not np.array_equal(keys[self.diagonal], np.arange(count, dtype=np.int64) * (count + 1)):
             raise ValueError("the coarse block pattern must hold every diagonal block")
-        a, b = shape.labels[first], shape.labels[second]
         self.cross = np.full((first.size, 2), -1, dtype=self.index)  # slots (a, b), (b, a)
-        apart = np.flatnonzero(a != b)
-        for column, (row, col) in enumerate(((a, b), (b, a))):
-            wanted = row[apart].astype(np.int64) * count + col[apart]
-            slots = np.searchsorted(keys, wanted)
-            if np.any(slots >= keys.size) or not np.array_equal(keys[slots], wanted):
-                raise ValueError("a contact joins two aggregates the coarse pattern does not")
-            self.cross[apart, column] = slots
+        for lo, hi in chunk_bounds(first.size, 16 * _CHUNK):  # bounds the temporaries
+            a, b = shape.labels[first[lo:hi]], shape.labels[second[lo:hi]]
+            apart = np.flatnonzero(a != b)
+            for column, (row, col) in enumerate(((a, b), (b, a))):
+                wanted = row[apart].astype(np.int64) * count + col[apart]
+                slots = np.searchsorted(keys, wanted)
+                if np.any(slots >= keys.size) or not np.array_equal(keys[slots], wanted):
+                    raise ValueError("a contact joins two aggregates the coarse pattern does not")
+                self.cross[lo + apart, column] = slots
         self.empty = np.flatnonzero(below[:, 0] == 0)
 
     def __call__(self, conductances: np.ndarray, bodies: np.ndarray) -> sp.csr_matrix:
