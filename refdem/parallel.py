@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["chunk_bounds", "csc_scatter", "for_chunks", "map_parts", "num_threads",
+__all__ = ["add_halves", "chunk_bounds", "csc_scatter", "for_chunks", "map_parts", "num_threads",
            "row_block_matvec", "sparse_kernel", "transpose_matvec"]
 
 
@@ -133,6 +133,27 @@ def _run(calls: list[Callable[[], None]], threads: int) -> None:
     futures = [pool.submit(call) for call in calls]
     for future in futures:
         future.result()
+
+
+def add_halves(function: Callable[[int, int, Any], None], n: int, out, *, minimum: int,
+               threads: int | None = None) -> None:
+    """``function(lo, hi, target)`` adds items ``lo:hi`` into ``target``: both halves into ``out``.
+
+    The first half of ``range(n)`` goes into ``out`` itself, the second into a
+    zeroed buffer like ``out`` that is added to it afterwards, on two threads
+    from ``minimum`` items on.  The halves do not depend on the number of
+    threads, so neither does the result, bit for bit (the scatters of
+    :func:`transpose_matvec` in general form).
+    """
+    threads = num_threads() if threads is None else threads
+    middle = n // 2
+    if middle == 0:
+        function(0, n, out)
+        return
+    spare = np.zeros_like(out)
+    _run([lambda: function(0, middle, out), lambda: function(middle, n, spare)],
+         threads if n >= minimum else 1)
+    out += spare
 
 
 def row_block_matvec(matrix, threads: int | None = None, *, minimum: int = 1 << 18) -> Callable:

@@ -69,3 +69,29 @@ def test_map_parts_covers_the_range_once_in_order(monkeypatch):
         # one part per thread (the cores cap the threads), the range once and in order
         expected = 1 if single else parallel.num_threads()
         assert len(got) == len(calls) == expected and sum(got, []) == list(range(n))
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 100_001])
+def test_add_halves_sums_both_halves_the_same_on_any_thread_count(n):
+    from refdem import parallel
+
+    rng = np.random.default_rng(n)
+    values = rng.normal(size=(n, 3))
+    targets = rng.integers(0, 50, n)
+    seen = []
+
+    def add(lo, hi, out):
+        seen.append((lo, hi))
+        np.add.at(out, targets[lo:hi], values[lo:hi])
+
+    results = []
+    for threads in (1, 2):
+        seen.clear()
+        out = np.ones((50, 3))
+        parallel.add_halves(add, n, out, minimum=8, threads=threads)
+        assert sorted(seen) == ([(0, n // 2), (n // 2, n)] if n > 1 else [(0, n)])
+        results.append(out)
+    expected = np.ones((50, 3))
+    np.add.at(expected, targets, values)
+    assert_allclose(results[0], expected, rtol=0, atol=ORDER * max(1.0, np.abs(expected).max()))
+    assert np.array_equal(results[0], results[1])  # the halves do not depend on the threads

@@ -51,9 +51,20 @@ def test_the_contact_assembly_is_the_galerkin_product(seed, grain_boundary):
                     atol=SUMS * np.abs(expected).max())
     assert (mine != mine.T).nnz == 0  # symmetric to the bit
     assert mine.has_sorted_indices
-    # no stored entry the product does not have (zeros eliminated)
-    assert (abs(mine) > 0).nnz == mine.nnz
+    unsorted = mine.copy()
+    unsorted.has_sorted_indices = False
+    unsorted.sort_indices()
+    assert np.array_equal(unsorted.indices, mine.indices)  # the flag tells the truth
     assert set(zip(*mine.nonzero(), strict=True)) <= set(zip(*expected.nonzero(), strict=True))
+    # the layout is shared by every solve's matrix and cannot be written through it
+    other = contacts(2.0 * assembly.k_c, 2.0 * assembly.body_terms)
+    assert np.shares_memory(other.indices, mine.indices) and not mine.indices.flags.writeable
+    identity = np.zeros((below.shape[0], 4))
+    identity[:, 0] = empty
+    doubled = 2.0 * expected.toarray() - np.diag(identity.ravel())
+    assert_allclose(other.toarray(), doubled, rtol=0, atol=2 * SUMS * np.abs(doubled).max())
+    assert_allclose(mine.toarray(), expected.toarray(), rtol=0,
+                    atol=SUMS * np.abs(expected).max())  # the second solve left the first alone
 
 
 def test_the_contact_assembly_restricts_the_block_systems_matrix():

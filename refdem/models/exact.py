@@ -79,6 +79,7 @@ import scipy.sparse as sp
 
 from ..errors import ConvergenceError, InputError
 from ..parallel import (
+    add_halves,
     chunk_bounds,
     csc_scatter,
     for_chunks,
@@ -398,7 +399,9 @@ def block_system(scene: Scene, *, bodies: multicontact.Geometry, kappa: float,
 PATTERNS_PER_GEOMETRY = 2
 #: Contacts per chunk of the per-contact passes (:meth:`PortOperator.diagonal_blocks`, the
 #: rows of the port jumps in :class:`Pattern`; bounds their temporaries) [-].
-_CONTACT_CHUNK = 1 << 17
+_CONTACT_CHUNK = 1 << 15
+#: Contacts from which the diagonal blocks' two halves are summed on two threads [-].
+_THREADED_CONTACTS = 1 << 16
 #: The upper triangle of a 4 x 4 block, rows and columns.
 _UPPER = np.triu_indices(4)
 
@@ -498,20 +501,26 @@ class PortOperator:
         ``D_i = sum_k K_k u u^T`` over the ports of particle i plus its body:
         the products ``u u^T`` of a chunk of contacts in their order, scattered
         onto their particles with the weights ``K`` by scipy's kernel (no
-        gather of ``J``'s rows).
+        gather of ``J``'s rows); the two halves of the contacts on two threads
+        (:func:`refdem.parallel.add_halves`: the same bits on any number).
         """
         jumps = self.jumps
         nb, m = self.shape[0] // 4, self.k.size
         u = jumps.matrix.data.reshape(-1, 4)
         blocks = jumps.end_blocks()
+
+        def add(start: int, stop: int, upper: np.ndarray) -> None:
+            for lo, hi in chunk_bounds(stop - start, _CONTACT_CHUNK):
+                lo, hi = lo + start, hi + start
+                ends = u[2 * lo:2 * hi]
+                products = ends[:, _UPPER[0]] * ends[:, _UPPER[1]]
+                weights = np.repeat(self.k[lo:hi].astype(float), 2)
+                pointers = np.arange(2 * (hi - lo) + 1, dtype=blocks.dtype)
+                csc_scatter(nb, 2 * (hi - lo), 10, pointers, blocks[2 * lo:2 * hi], weights,
+                            products, upper)
+
         upper = np.zeros((nb, 10))
-        for lo, hi in chunk_bounds(m, _CONTACT_CHUNK):
-            ends = u[2 * lo:2 * hi]
-            products = ends[:, _UPPER[0]] * ends[:, _UPPER[1]]
-            weights = np.repeat(self.k[lo:hi].astype(float), 2)
-            pointers = np.arange(2 * (hi - lo) + 1, dtype=blocks.dtype)
-            csc_scatter(nb, 2 * (hi - lo), 10, pointers, blocks[2 * lo:2 * hi], weights,
-                          products, upper)
+        add_halves(add, m, upper, minimum=_THREADED_CONTACTS)
         out = np.empty((nb, 4, 4))
         out[:, _UPPER[0], _UPPER[1]] = upper
         out[:, _UPPER[1], _UPPER[0]] = upper

@@ -80,7 +80,7 @@ CORRECTION_SCALE = 1.5
 #: Stop coarsening when a level keeps more than this fraction of its blocks [-].
 MIN_REDUCTION = 0.8
 #: Stored entries of a product's left factor per chunk (:func:`_product`) [-].
-_PRODUCT_ENTRIES = 1 << 21
+_PRODUCT_ENTRIES = 1 << 19
 #: Blocks inverted at a time by the smoother's set-up (bounds its temporaries) [-].
 _CHUNK = 1 << 16
 #: Products with fewer stored entries run in one thread: below, waking a second one costs

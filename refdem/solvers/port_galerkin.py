@@ -22,11 +22,14 @@ from (every member held fixed) get a 1 on that diagonal, which decouples
 them (:func:`~refdem.solvers.affine_aggregation.hierarchy`'s next level
 leaves them out).
 
-Nothing of size ``J`` is formed: :class:`PortGalerkin` finds the slot of
-every contact's blocks in the coarse block pattern once per geometry (two
-integers per contact), and each set of conductances scatters its weighted
-outer products into them by scipy's compiled kernel, chunk by chunk.  The
-contributions to a slot ``(a, b)`` and to ``(b, a)`` are transposes of each
+Nothing of size ``J`` is formed: :class:`PortGalerkin` finds the slots of
+every contact's blocks in the coarse block pattern once per geometry (four
+integers per contact) and lays the coarse matrix out as CSR (its column
+indices and row pointers, shared read-only by every solve); each set of
+conductances scatters its weighted outer products straight into the CSR
+entries by scipy's compiled kernel, the two halves of the contacts on two
+threads (:func:`refdem.parallel.add_halves`: the same bits on any number).
+The contributions to ``(a, b)`` and to ``(b, a)`` are transposes of each
 other added in the same order, and every diagonal contribution is
 symmetric, so the matrix is symmetric to the bit, as the cycle needs.
 """
@@ -36,13 +39,19 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..parallel import chunk_bounds, csc_scatter
+from ..parallel import add_halves, chunk_bounds, csc_scatter
 from .affine_aggregation import Shape
 
 __all__ = ["PortGalerkin"]
 
 #: Contacts per chunk of the scatter (bounds its temporaries: 4 blocks of 16 per contact) [-].
-_CHUNK = 1 << 15
+_CHUNK = 1 << 14
+#: Contacts from which the two halves are scattered on two threads [-].
+_THREADED = 1 << 16
+
+
+def _chunks(start: int, stop: int) -> list[tuple[int, int]]:
+    return [(lo + start, hi + start) for lo, hi in chunk_bounds(stop - start, _CHUNK)]
 
 
 class PortGalerkin:
@@ -67,24 +76,42 @@ class PortGalerkin:
                  second: np.ndarray, below: np.ndarray) -> None:
         count = shape.count
         self.shape, self.ends, self.first, self.second = shape, ends, first, second
-        self.indptr, self.indices = graph.indptr, graph.indices
-        self.index = np.int32 if graph.nnz < 2**31 else np.int64
+        blocks = graph.nnz
+        self.index = np.int32 if 16 * blocks < 2**31 else np.int64
         keys = np.repeat(np.arange(count, dtype=np.int64), np.diff(graph.indptr)) * count \
             + graph.indices
-        self.diagonal = np.searchsorted(keys, np.arange(count, dtype=np.int64) * (count + 1)) \
-            .astype(self.index)
-        if not np.array_equal(keys[self.diagonal], np.arange(count, dtype=np.int64) * (count + 1)):
+        diagonal = np.searchsorted(keys, np.arange(count, dtype=np.int64) * (count + 1))
+        if not np.array_equal(keys[diagonal], np.arange(count, dtype=np.int64) * (count + 1)):
             raise ValueError("the coarse block pattern must hold every diagonal block")
-        self.cross = np.full((first.size, 2), -1, dtype=self.index)  # slots (a, b), (b, a)
+        # the CSR layout of the coarse matrix: row 4a + r holds row r of every block of block
+        # row a in turn, so row r of block slot s (in block row a, of k_a blocks) is the
+        # quad (four entries) 3 indptr[a] + s + r k_a; the layout is the solves' own
+        rows = np.repeat(np.arange(count), np.diff(graph.indptr))
+        lengths = np.diff(graph.indptr)[rows]
+        self.quad = (3 * graph.indptr[rows] + np.arange(blocks)).astype(self.index)
+        self.stride = lengths.astype(self.index)
+        indices = np.empty((4 * blocks, 4), dtype=self.index)
+        for r in range(4):
+            indices[self.quad + r * self.stride] = 4 * graph.indices[:, None] + np.arange(4)
+        self.indices = indices.ravel()
+        self.indptr = np.zeros(4 * count + 1, dtype=self.index)
+        np.cumsum(np.repeat(4 * np.diff(graph.indptr), 4), out=self.indptr[1:])
+        for array in (self.indices, self.indptr):
+            array.flags.writeable = False  # shared by every solve's matrix
+        # every contact's block slots: (a, a), (a, b), (b, a), (b, b); -1 for the second and
+        # third when both ends are in one aggregate
+        self.slots = np.full((first.size, 4), -1, dtype=self.index)
         for lo, hi in chunk_bounds(first.size, 16 * _CHUNK):  # bounds the temporaries
             a, b = shape.labels[first[lo:hi]], shape.labels[second[lo:hi]]
+            self.slots[lo:hi, 0], self.slots[lo:hi, 3] = diagonal[a], diagonal[b]
             apart = np.flatnonzero(a != b)
-            for column, (row, col) in enumerate(((a, b), (b, a))):
+            for column, (row, col) in ((1, (a, b)), (2, (b, a))):
                 wanted = row[apart].astype(np.int64) * count + col[apart]
-                slots = np.searchsorted(keys, wanted)
-                if np.any(slots >= keys.size) or not np.array_equal(keys[slots], wanted):
+                found = np.searchsorted(keys, wanted)
+                if np.any(found >= keys.size) or not np.array_equal(keys[found], wanted):
                     raise ValueError("a contact joins two aggregates the coarse pattern does not")
-                self.cross[lo + apart, column] = slots
+                self.slots[lo + apart, column] = found
+        self.diagonal = diagonal.astype(self.index)
         self.empty = np.flatnonzero(below[:, 0] == 0)
 
     def __call__(self, conductances: np.ndarray, bodies: np.ndarray) -> sp.csr_matrix:
@@ -96,54 +123,73 @@ class PortGalerkin:
             ``K`` of every contact, in ``J``'s units.
         bodies : (4 nb,) ndarray
             ``b``, zero on the ``V`` unknowns.
+
+        Notes
+        -----
+        The matrix shares its column indices and row pointers (read-only) with
+        every other solve's; its entries are its own.  Entries that come out
+        zero (the ``V`` of an aggregate of fixed unknowns) stay stored.
         """
         shape = self.shape
-        labels, keep, offsets = shape.labels, shape.keep, shape.offsets
+        keep = shape.keep
         body = np.asarray(bodies, dtype=float).reshape(-1, 4)
         if np.any(body[:, 0]):
             raise ValueError("the bodies must be zero on the V unknowns")
-        data = np.zeros((self.indices.size, 4, 4))
-        flat = data.reshape(-1, 16)
-        for lo, hi in chunk_bounds(self.first.size, _CHUNK):
+        data = np.zeros(self.indices.size)
+        add_halves(lambda lo, hi, out: self._contacts(lo, hi, conductances, out), self.first.size,
+                   data, minimum=_THREADED)
+        for d in range(1, 4):
+            where = 4 * (self.quad[self.diagonal] + d * self.stride[self.diagonal]) + d
+            data[where] += np.bincount(shape.labels, weights=keep[:, d] * keep[:, d] * body[:, d],
+                                       minlength=shape.count)
+        data[4 * self.quad[self.diagonal[self.empty]]] += 1.0
+        count = shape.count
+        out = sp.csr_matrix((data, self.indices, self.indptr), shape=(4 * count, 4 * count))
+        out.has_sorted_indices = True
+        return out
+
+    def _contacts(self, start: int, stop: int, conductances: np.ndarray, data: np.ndarray) -> None:
+        """The blocks of contacts ``start:stop`` added into ``data`` (the CSR entries).
+
+        Chunk by chunk, the contacts within one aggregate first and then those
+        between two, each kind in the contacts' order (the chunk size is part
+        of the summation order; the number of threads is not).
+        """
+        shape = self.shape
+        keep, offsets = shape.keep, shape.offsets
+        quads = data.reshape(-1, 4)
+        for lo, hi in _chunks(start, stop):
             i, j = self.first[lo:hi], self.second[lo:hi]
             w = np.empty((hi - lo, 2, 4))
             for end, block in ((0, i), (1, j)):
                 u, k = self.ends[lo:hi, end], keep[block]
                 w[:, end, 0] = k[:, 0] * u[:, 0]
                 w[:, end, 1:] = offsets[block] * w[:, end, :1] + k[:, 1:] * u[:, 1:]
-            cross = self.cross[lo:hi]
-            apart = cross[:, 0] >= 0
+            slots = self.slots[lo:hi]
+            apart = slots[:, 1] >= 0
             together = ~apart
             weight = conductances[lo:hi]
             # one block per contact within an aggregate: w = T_i^T u_i + T_j^T u_j on it
             inside = w[together, 0] + w[together, 1]
-            _add(flat, self.diagonal[labels[i[together]]], weight[together],
-                 (inside[:, :, None] * inside[:, None, :]).reshape(-1, 16))
+            self._add(quads, slots[together, 0], weight[together],
+                      inside[:, :, None] * inside[:, None, :])
             # four per contact between two: (a, a), (a, b), (b, a), (b, b), each contact's in turn
             wa, wb = w[apart, 0], w[apart, 1]
             ab = wa[:, :, None] * wb[:, None, :]
             blocks = np.stack([wa[:, :, None] * wa[:, None, :], ab, ab.transpose(0, 2, 1),
                                wb[:, :, None] * wb[:, None, :]], axis=1)
-            where = np.column_stack([self.diagonal[labels[i[apart]]], cross[apart, 0],
-                                     cross[apart, 1], self.diagonal[labels[j[apart]]]])
-            _add(flat, where.ravel(), np.repeat(weight[apart], 4), blocks.reshape(-1, 16))
-        diagonal = data[self.diagonal]
-        for d in range(1, 4):
-            diagonal[:, d, d] += np.bincount(labels, weights=keep[:, d] * keep[:, d] * body[:, d],
-                                             minlength=shape.count)
-        diagonal[self.empty, 0, 0] += 1.0
-        data[self.diagonal] = diagonal
-        count = shape.count
-        out = sp.bsr_matrix((data, self.indices, self.indptr), shape=(4 * count, 4 * count)).tocsr()
-        out.eliminate_zeros()
-        out.sort_indices()
-        return out
+            self._add(quads, slots[apart].ravel(), np.repeat(weight[apart], 4),
+                      blocks.reshape(-1, 4, 4))
+
+    def _add(self, quads: np.ndarray, slots: np.ndarray, weights: np.ndarray,
+             blocks: np.ndarray) -> None:
+        """``block[r] * weight`` added to row ``r`` of every slot, the blocks in order (compiled)."""
+        if not slots.size:
+            return
+        rows = (self.quad[slots][:, None] + np.arange(4, dtype=self.index)
+                * self.stride[slots][:, None]).ravel()
+        csc_scatter(quads.shape[0], rows.size, 4, np.arange(rows.size + 1, dtype=self.index),
+                    rows, np.repeat(np.asarray(weights, dtype=float), 4),
+                    np.ascontiguousarray(blocks).reshape(-1, 4), quads)
 
 
-def _add(flat: np.ndarray, slots: np.ndarray, weights: np.ndarray, values: np.ndarray) -> None:
-    """``flat[slots[c]] += weights[c] * values[c]`` for every ``c`` in order (compiled)."""
-    if not slots.size:
-        return
-    index = slots.dtype
-    csc_scatter(flat.shape[0], slots.size, 16, np.arange(slots.size + 1, dtype=index), slots,
-                np.ascontiguousarray(weights, dtype=float), np.ascontiguousarray(values), flat)
