@@ -269,3 +269,22 @@ def test_the_cycle_restricts_with_the_interpolation_transposed():
         expected = shape.interpolation.T @ x
         assert_allclose(out, expected, rtol=0, atol=1e-14 * np.abs(expected).max())
         assert (shape.restriction != shape.interpolation.T).nnz == 0
+
+
+def test_the_interpolation_is_the_block_matrix_without_its_zeros():
+    # _interpolation builds P's CSR directly: the arrays of bsr_matrix(...).tocsr() with
+    # eliminate_zeros(), entry for entry (fixed rows, an offset exactly zero)
+    rng = np.random.default_rng(5)
+    nb, count = 500, 60
+    labels = rng.integers(0, count, nb)
+    blocks = np.zeros((nb, 4, 4))
+    blocks[:, 0, 0] = 1.0
+    blocks[:, 0, 1:] = rng.normal(size=(nb, 3))
+    blocks[:, 1:, 1:] = np.eye(3)
+    blocks[::7, 0, :] = 0.0   # a fixed V
+    blocks[3, 0, 2] = 0.0     # an offset of zero
+    expected = sp.bsr_matrix((blocks, labels, np.arange(nb + 1)), shape=(4 * nb, 4 * count)).tocsr()
+    expected.eliminate_zeros()
+    mine = affine_aggregation._interpolation(blocks, labels, count)
+    for name in ("data", "indices", "indptr"):
+        assert np.array_equal(getattr(mine, name), getattr(expected, name))

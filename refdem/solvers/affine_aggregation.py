@@ -240,10 +240,8 @@ def hierarchy(graph: sp.spmatrix, centres: np.ndarray, keep: np.ndarray, *,
         blocks[:, 0, 1:] = offsets
         blocks[:, 1:, 1:] = np.eye(3)
         blocks *= keep[:, :, None]  # fixed unknowns take nothing from the coarse level
-        interpolation = sp.bsr_matrix((blocks, labels, np.arange(nb + 1)),
-                                      shape=(4 * nb, 4 * count)).tocsr()
+        interpolation = _interpolation(blocks, labels, count)
         del blocks
-        interpolation.eliminate_zeros()
         indicator = sp.csr_matrix((np.ones(nb), labels, np.arange(nb + 1)), shape=(nb, count))
         current = _pattern(_product(indicator.T.tocsr(), _product(current, indicator)))
         shapes.append(Shape(labels, count, keep, offsets, interpolation, current))
@@ -251,6 +249,24 @@ def hierarchy(graph: sp.spmatrix, centres: np.ndarray, keep: np.ndarray, *,
         next_keep[:, 0] = np.bincount(labels, weights=keep[:, 0], minlength=count) > 0
         centres, keep = coarse_centres, next_keep
     return AffineHierarchy(tuple(shapes), keep)
+
+
+def _interpolation(blocks: np.ndarray, labels: np.ndarray, count: int) -> sp.csr_matrix:
+    """``P`` as CSR: block ``i`` at block column ``labels[i]``, its zero entries not stored.
+
+    Row ``4 i + r`` holds row ``r`` of block ``i`` in column order: the
+    matrix that ``bsr_matrix(...).tocsr()`` and ``eliminate_zeros()`` give,
+    entry for entry, without the sixteen stored entries per block between.
+    """
+    nb = labels.size
+    values = blocks.reshape(4 * nb, 4)
+    stored = values != 0
+    kind = np.int32 if 16 * max(nb, count) < 2**31 else np.int64
+    indptr = np.zeros(4 * nb + 1, dtype=kind)
+    np.cumsum(stored.sum(axis=1), out=indptr[1:])
+    columns = np.broadcast_to((4 * labels.astype(kind))[:, None, None] + np.arange(4, dtype=kind),
+                              (nb, 4, 4)).reshape(4 * nb, 4)
+    return sp.csr_matrix((values[stored], columns[stored], indptr), shape=(4 * nb, 4 * count))
 
 
 _BSR_MATVEC = sparse_kernel("bsr_matvec")
