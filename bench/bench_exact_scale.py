@@ -16,7 +16,8 @@ base, base, this, ...) so that both see the same machine:
   10^6 (one call of each per process), the exact model first: its peak RSS
   (VmHWM, and ru_maxrss of the child) is read before the paper's network runs;
   at 10^5 also rtol 1e-9.  10^7 for this code only, if 10x the 10^6 peak fits
-  in 16 GB.
+  in 16 GB; otherwise the largest of 5 x 10^6 and 3 x 10^6 whose estimate fits
+  (the scaling towards 10^7, one call, no paper network).
 - ``sweep``: the exact model's calibration on snapshot 2
   (``refdem.study.calibration.calibrate`` to Table 1's sample 2, 6.14e5 S/m, on
   one prepared scene: its solves reuse the scene, and in this code the cached
@@ -48,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import math
 import os
 import pstats
 import resource
@@ -69,6 +71,8 @@ TARGETS = {"snapshot_s": 0.35, "snapshot_ratio": 6.0, "million_s": 15.0, "millio
            "million_ratio": 6.0, "ten_million_gb": 16.0, "tight": 1e-6, "study_share": 1 / 3}
 #: 10^7 runs only if ten times the 10^6 peak stays below this [GB].
 TEN_MILLION_BUDGET_GB = 16.0
+#: Otherwise the largest of these whose estimate (its share of the 10^6 peak) fits [-].
+LARGE_SIZES = (5_000_000, 3_000_000)
 RATIOS = tuple(float(r) for r in __import__("numpy").logspace(4, 9, 16)) + (None,)
 
 
@@ -526,6 +530,11 @@ def main(argv: list[str]) -> None:
         else:
             data["ten_million_skipped"] = (f"10 x the 10^6 peak ({peak / 1024:.2f} GB) = "
                                            f"{estimate:.1f} GB > {TEN_MILLION_BUDGET_GB} GB")
+            for n in LARGE_SIZES:
+                if n / 1e6 * peak / 1024 <= TEN_MILLION_BUDGET_GB:
+                    data["largest"] = _run("this", codes["this"], ["--worker", "scale", "--n",
+                                                                   str(n), "--no-paper"])
+                    break
     if "study" not in skip:
         data["study"] = interleaved(codes, ["--worker", "study"], 1)
     if "petsc" not in skip:
@@ -533,6 +542,21 @@ def main(argv: list[str]) -> None:
     data["uptime_at_end"] = uptime()
     tables(report)
     report.save(args.quick)
+
+
+def _largest_row(data: dict) -> list[str]:
+    """The largest run below 10^7: its time and peak against the 10^6 run's (the scaling)."""
+    out = data["largest"]
+    n, gb = out["n"], out["memory_exact"]["vmhwm_mb"] / 1024
+    million = data["scale"]["1000000"]["this"]
+    t6 = sorted(o["exact"][0] for o in million)[len(million) // 2]
+    gb6 = max(o["memory_exact"]["vmhwm_mb"] for o in million) / 1024
+    exponent = math.log(out["exact"][0] / t6) / math.log(n / 1e6)
+    return [f"{n / 1e6:g} x 10^6 exact model (this code, one run)",
+            f"{C.fmt_s(out['exact'][0])}, {gb:.2f} GB ({gb / (n / 1e6):.2f} GB per 10^6)",
+            "the way to 10^7", "-",
+            f"{out['iterations'][0]} iterations; time exponent from 10^6 {exponent:.2f}, memory "
+            f"{gb / gb6:.2f}x the 10^6 peak; 10^7 at this rate {10 * gb / (n / 1e6):.1f} GB"]
 
 
 def rebuild(path: Path) -> None:
@@ -709,6 +733,8 @@ def tables(report: C.Report) -> None:  # noqa: C901  (one section per measuremen
     elif "ten_million_skipped" in data:
         verdicts.append(["10^7 exact model", "not run", "measured, <= 16 GB", "not measured",
                          f"skipped: {data['ten_million_skipped']}"])
+        if "largest" in data:
+            verdicts.append(_largest_row(data))
     if "sweep" in data:
         rows = []
         sweep = data["sweep"]
