@@ -137,22 +137,22 @@ def _run(calls: list[Callable[[], None]], threads: int) -> None:
 
 def add_halves(function: Callable[[int, int, Any], None], n: int, out, *, minimum: int,
                threads: int | None = None) -> None:
-    """``function(lo, hi, target)`` adds items ``lo:hi`` into ``target``: both halves into ``out``.
+    """``function(lo, hi, target)`` adds items ``lo:hi`` into ``target``: all ``n`` into ``out``.
 
-    The first half of ``range(n)`` goes into ``out`` itself, the second into a
+    Below ``minimum`` items one call adds them all.  From ``minimum`` on, the
+    first half of ``range(n)`` goes into ``out`` itself and the second into a
     zeroed buffer like ``out`` that is added to it afterwards, on two threads
-    from ``minimum`` items on.  The halves do not depend on the number of
-    threads, so neither does the result, bit for bit (the scatters of
+    when there are two.  The halves do not depend on the number of threads,
+    so neither does the result, bit for bit (the scatters of
     :func:`transpose_matvec` in general form).
     """
     threads = num_threads() if threads is None else threads
-    middle = n // 2
-    if middle == 0:
+    if n < max(2, minimum):
         function(0, n, out)
         return
+    middle = n // 2
     spare = np.zeros_like(out)
-    _run([lambda: function(0, middle, out), lambda: function(middle, n, spare)],
-         threads if n >= minimum else 1)
+    _run([lambda: function(0, middle, out), lambda: function(middle, n, spare)], threads)
     out += spare
 
 

@@ -89,7 +89,7 @@ def test_add_halves_sums_both_halves_the_same_on_any_thread_count(n):
         seen.clear()
         out = np.ones((50, 3))
         parallel.add_halves(add, n, out, minimum=8, threads=threads)
-        assert sorted(seen) == ([(0, n // 2), (n // 2, n)] if n > 1 else [(0, n)])
+        assert sorted(seen) == ([(0, n // 2), (n // 2, n)] if n >= 8 else [(0, n)])
         results.append(out)
     expected = np.ones((50, 3))
     np.add.at(expected, targets, values)

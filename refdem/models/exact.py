@@ -501,8 +501,9 @@ class PortOperator:
         ``D_i = sum_k K_k u u^T`` over the ports of particle i plus its body:
         the products ``u u^T`` of a chunk of contacts in their order, scattered
         onto their particles with the weights ``K`` by scipy's kernel (no
-        gather of ``J``'s rows); the two halves of the contacts on two threads
-        (:func:`refdem.parallel.add_halves`: the same bits on any number).
+        gather of ``J``'s rows); from :data:`_THREADED_CONTACTS` contacts on,
+        the two halves of them on two threads (:func:`refdem.parallel.add_halves`:
+        the same bits on any number).
         """
         jumps = self.jumps
         nb, m = self.shape[0] // 4, self.k.size

@@ -26,8 +26,9 @@ Nothing of size ``J`` is formed: :class:`PortGalerkin` finds the slots of
 every contact's blocks in the coarse block pattern once per geometry (four
 integers per contact) and lays the coarse matrix out as CSR (its column
 indices and row pointers, shared read-only by every solve); each set of
-conductances scatters its weighted outer products straight into the CSR
-entries by scipy's compiled kernel, the two halves of the contacts on two
+conductances scatters the outer products of its vectors scaled by
+``sqrt(K)`` straight into the CSR entries by scipy's compiled kernel (no
+block is formed), from 65,536 contacts on the two halves of them on two
 threads (:func:`refdem.parallel.add_halves`: the same bits on any number).
 The contributions to ``(a, b)`` and to ``(b, a)`` are transposes of each
 other added in the same order, and every diagonal contribution is
@@ -45,7 +46,7 @@ from .affine_aggregation import Shape
 __all__ = ["PortGalerkin"]
 
 #: Contacts per chunk of the scatter (bounds its temporaries: 4 blocks of 16 per contact) [-].
-_CHUNK = 1 << 14
+_CHUNK = 1 << 15
 #: Contacts from which the two halves are scattered on two threads [-].
 _THREADED = 1 << 16
 
@@ -113,6 +114,10 @@ class PortGalerkin:
                 self.slots[lo + apart, column] = found
         self.diagonal = diagonal.astype(self.index)
         self.empty = np.flatnonzero(below[:, 0] == 0)
+        self._free = np.ascontiguousarray(shape.keep[:, 0])  # keep of V, and are all E kept?
+        self._fields = bool(np.all(shape.keep[:, 1:] == 1))
+        # the scatter's column pointers: four entries per block slot, four slots per contact
+        self._pointers = np.arange(0, 16 * _CHUNK + 1, 4, dtype=self.index)
 
     def __call__(self, conductances: np.ndarray, bodies: np.ndarray) -> sp.csr_matrix:
         """The coarse matrix (CSR, sorted, symmetric to the bit) for ``K`` and ``b``.
@@ -151,45 +156,51 @@ class PortGalerkin:
     def _contacts(self, start: int, stop: int, conductances: np.ndarray, data: np.ndarray) -> None:
         """The blocks of contacts ``start:stop`` added into ``data`` (the CSR entries).
 
-        Chunk by chunk, the contacts within one aggregate first and then those
-        between two, each kind in the contacts' order (the chunk size is part
-        of the summation order; the number of threads is not).
+        Each contact's vectors are scaled by ``sqrt(K_k)``, so that every
+        block is an outer product of two of them, each entry one product
+        (``v v^T`` symmetric to the bit).  Chunk by chunk, the contacts between two aggregates first and
+        then those within one, each kind in the contacts' order (the chunk
+        size is part of the summation order; the number of threads is not).
         """
         shape = self.shape
         keep, offsets = shape.keep, shape.offsets
         quads = data.reshape(-1, 4)
         for lo, hi in _chunks(start, stop):
             i, j = self.first[lo:hi], self.second[lo:hi]
-            w = np.empty((hi - lo, 2, 4))
+            v = np.empty((hi - lo, 2, 4))
             for end, block in ((0, i), (1, j)):
-                u, k = self.ends[lo:hi, end], keep[block]
-                w[:, end, 0] = k[:, 0] * u[:, 0]
-                w[:, end, 1:] = offsets[block] * w[:, end, :1] + k[:, 1:] * u[:, 1:]
+                u = self.ends[lo:hi, end]
+                np.multiply(self._free[block], u[:, 0], out=v[:, end, 0])
+                np.multiply(offsets[block], v[:, end, :1], out=v[:, end, 1:])
+                v[:, end, 1:] += u[:, 1:] if self._fields else keep[block, 1:] * u[:, 1:]
+            v *= np.sqrt(conductances[lo:hi])[:, None, None]
             slots = self.slots[lo:hi]
             apart = slots[:, 1] >= 0
+            # four blocks per contact between two aggregates, (a, a), (a, b), (b, a), (b, b):
+            # row r of the block of (x, y) is x_r y, so the kernel's weights are x_r and its
+            # vectors y, and no block is formed
+            pair = v[apart].reshape(-1, 8)
+            self._add(quads, slots[apart].ravel(), np.repeat(pair.reshape(-1, 2, 4), 2, axis=1),
+                      np.tile(pair, 2))
+            # one per contact within an aggregate: v = v_i + v_j on it
             together = ~apart
-            weight = conductances[lo:hi]
-            # one block per contact within an aggregate: w = T_i^T u_i + T_j^T u_j on it
-            inside = w[together, 0] + w[together, 1]
-            self._add(quads, slots[together, 0], weight[together],
-                      inside[:, :, None] * inside[:, None, :])
-            # four per contact between two: (a, a), (a, b), (b, a), (b, b), each contact's in turn
-            wa, wb = w[apart, 0], w[apart, 1]
-            ab = wa[:, :, None] * wb[:, None, :]
-            blocks = np.stack([wa[:, :, None] * wa[:, None, :], ab, ab.transpose(0, 2, 1),
-                               wb[:, :, None] * wb[:, None, :]], axis=1)
-            self._add(quads, slots[apart].ravel(), np.repeat(weight[apart], 4),
-                      blocks.reshape(-1, 4, 4))
+            inside = v[together, 0] + v[together, 1]
+            self._add(quads, slots[together, 0], inside, inside)
 
     def _add(self, quads: np.ndarray, slots: np.ndarray, weights: np.ndarray,
-             blocks: np.ndarray) -> None:
-        """``block[r] * weight`` added to row ``r`` of every slot, the blocks in order (compiled)."""
+             vectors: np.ndarray) -> None:
+        """``weights[s, r] * vectors[s]`` added to row ``r`` of block slot ``slots[s]``, in order.
+
+        scipy's compiled kernel: a column per slot, with the four rows of its
+        block as its entries and the vector as its values.
+        """
         if not slots.size:
             return
         rows = (self.quad[slots][:, None] + np.arange(4, dtype=self.index)
                 * self.stride[slots][:, None]).ravel()
-        csc_scatter(quads.shape[0], rows.size, 4, np.arange(rows.size + 1, dtype=self.index),
-                    rows, np.repeat(np.asarray(weights, dtype=float), 4),
-                    np.ascontiguousarray(blocks).reshape(-1, 4), quads)
-
-
+        pointers = self._pointers
+        if slots.size + 1 > pointers.size:  # a chunk larger than at construction
+            pointers = np.arange(0, 4 * slots.size + 1, 4, dtype=self.index)
+        csc_scatter(quads.shape[0], slots.size, 4, pointers[:slots.size + 1], rows,
+                    np.ascontiguousarray(weights).reshape(-1),
+                    np.ascontiguousarray(vectors).reshape(-1, 4), quads)
