@@ -45,9 +45,9 @@ def _pool(threads: int) -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=threads, thread_name_prefix="refdem")
 
 
-def chunk_bounds(n: int, chunk: int) -> list[tuple[int, int]]:
-    """Contiguous ``(start, stop)`` ranges of at most ``chunk`` items covering ``range(n)``."""
-    return [(start, min(start + chunk, n)) for start in range(0, n, chunk)]
+def chunk_bounds(n: int, chunk: int, *, start: int = 0) -> list[tuple[int, int]]:
+    """Contiguous ``(lo, hi)`` ranges of at most ``chunk`` items covering ``range(start, n)``."""
+    return [(lo, min(lo + chunk, n)) for lo in range(start, n, chunk)]
 
 
 def for_chunks(function: Callable[[int, int], None], n: int, chunk: int) -> None:

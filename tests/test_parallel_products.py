@@ -95,3 +95,11 @@ def test_add_halves_sums_both_halves_the_same_on_any_thread_count(n):
     np.add.at(expected, targets, values)
     assert_allclose(results[0], expected, rtol=0, atol=ORDER * max(1.0, np.abs(expected).max()))
     assert np.array_equal(results[0], results[1])  # the halves do not depend on the threads
+
+
+def test_chunk_bounds_cover_the_range_from_its_start():
+    from refdem.parallel import chunk_bounds
+
+    assert chunk_bounds(10, 4) == [(0, 4), (4, 8), (8, 10)]
+    assert chunk_bounds(10, 4, start=3) == [(3, 7), (7, 10)]
+    assert chunk_bounds(3, 4, start=3) == []

@@ -511,8 +511,7 @@ class PortOperator:
         blocks = jumps.end_blocks()
 
         def add(start: int, stop: int, upper: np.ndarray) -> None:
-            for lo, hi in chunk_bounds(stop - start, _CONTACT_CHUNK):
-                lo, hi = lo + start, hi + start
+            for lo, hi in chunk_bounds(stop, _CONTACT_CHUNK, start=start):
                 ends = u[2 * lo:2 * hi]
                 products = ends[:, _UPPER[0]] * ends[:, _UPPER[1]]
                 weights = np.repeat(self.k[lo:hi].astype(float), 2)

@@ -45,14 +45,10 @@ from .affine_aggregation import Shape
 
 __all__ = ["PortGalerkin"]
 
-#: Contacts per chunk of the scatter (bounds its temporaries: 4 blocks of 16 per contact) [-].
+#: Contacts per chunk of the scatter (bounds its temporaries: about 50 numbers per contact) [-].
 _CHUNK = 1 << 15
 #: Contacts from which the two halves are scattered on two threads [-].
 _THREADED = 1 << 16
-
-
-def _chunks(start: int, stop: int) -> list[tuple[int, int]]:
-    return [(lo + start, hi + start) for lo, hi in chunk_bounds(stop - start, _CHUNK)]
 
 
 class PortGalerkin:
@@ -158,14 +154,15 @@ class PortGalerkin:
 
         Each contact's vectors are scaled by ``sqrt(K_k)``, so that every
         block is an outer product of two of them, each entry one product
-        (``v v^T`` symmetric to the bit).  Chunk by chunk, the contacts between two aggregates first and
-        then those within one, each kind in the contacts' order (the chunk
-        size is part of the summation order; the number of threads is not).
+        (``v v^T`` symmetric to the bit).  Chunk by chunk, the contacts
+        between two aggregates first and then those within one, each kind in
+        the contacts' order (the chunk size is part of the summation order;
+        the number of threads is not).
         """
         shape = self.shape
         keep, offsets = shape.keep, shape.offsets
         quads = data.reshape(-1, 4)
-        for lo, hi in _chunks(start, stop):
+        for lo, hi in chunk_bounds(stop, _CHUNK, start=start):
             i, j = self.first[lo:hi], self.second[lo:hi]
             v = np.empty((hi - lo, 2, 4))
             for end, block in ((0, i), (1, j)):
