@@ -111,3 +111,35 @@ def test_a_contact_outside_the_coarse_pattern_is_refused():
     with pytest.raises(ValueError, match="coarse pattern does not"):
         PortGalerkin(shape, diagonal_only, contacts.ends, contacts.first, contacts.second,
                      np.ones((count, 4)))
+
+
+def test_fields_held_fixed_take_nothing_from_the_coarse_level():
+    # the general interpolation T_i = diag(keep_i) [[1, o^T], [0, I]] with some E unknowns
+    # not kept (the exact model keeps every E; PortGalerkin's general branch): against
+    # P^T A P by scipy's products, with P from the hierarchy of that keep
+    from refdem.solvers.affine_aggregation import hierarchy
+
+    scene = refdem.prepare(refdem.gallery.random_packing(3000, seed=4))
+    assembly = multicontact_exact.ExactModel().assemble(scene, conductivity=2.0e5,
+                                                        grain_boundary=None, voltage=1.0)
+    pattern = assembly.pattern
+    first, second = pattern.jumps.first, pattern.jumps.second
+    count = pattern.count
+    graph = sp.csr_matrix((np.ones(2 * first.size + count),
+                           (np.concatenate([first, second, np.arange(count)]),
+                            np.concatenate([second, first, np.arange(count)]))),
+                          shape=(count, count))
+    keep = (~pattern.fixed).reshape(-1, 4).astype(float)
+    keep[::5, 2] = 0.0
+    keep[1::7, 1:] = 0.0
+    shapes = hierarchy(graph, pattern.centres / pattern.length, keep)
+    shape = shapes.shapes[0]
+    below = shapes.shapes[1].keep if len(shapes.shapes) > 1 else shapes.coarsest_keep
+    contacts = PortGalerkin(shape, shape.graph, pattern.jumps.matrix.data.reshape(-1, 2, 4),
+                            first, second, below)
+    assert not contacts._fields
+    expected, _ = _reference(assembly, shape, below)
+    mine = contacts(assembly.k_c, assembly.body_terms)
+    assert_allclose(mine.toarray(), expected.toarray(), rtol=0,
+                    atol=SUMS * np.abs(expected).max())
+    assert (mine != mine.T).nnz == 0
