@@ -107,10 +107,14 @@ def csc_scatter(rows: int, columns: int, width: int, pointers: np.ndarray, indic
 
 
 def _csr_part(matrix, lo: int, hi: int) -> tuple:
-    """Rows ``lo:hi`` of a CSR matrix as (indptr from 0, indices, data): views but the indptr."""
-    start, stop = int(matrix.indptr[lo]), int(matrix.indptr[hi])
-    return (matrix.indptr[lo:hi + 1] - matrix.indptr[lo], matrix.indices[start:stop],
-            matrix.data[start:stop])
+    """Rows ``lo:hi`` of a CSR matrix as (indptr, indices, data) for scipy's kernels: views only.
+
+    The row pointers stay absolute and the indices and data whole: the
+    kernels read entries ``indptr[r]:indptr[r + 1]`` of each row ``r``, so
+    no shifted copy of the pointers is made (at 10^6 particles the exact
+    model's products held about 65 MB of such copies).
+    """
+    return matrix.indptr[lo:hi + 1], matrix.indices, matrix.data
 
 
 def _row_cuts(indptr, parts: int) -> list[tuple[int, int]]:
@@ -160,7 +164,7 @@ def row_block_matvec(matrix, threads: int | None = None, *, minimum: int = 1 << 
     """``matvec(x, out)``: ``out[:] = matrix @ x`` by contiguous row blocks on every thread.
 
     The blocks split the stored entries evenly and are views of the matrix's
-    arrays (only their row pointers are copied); each row's sum is the one of
+    arrays (no copy is made); each row's sum is the one of
     scipy's product, so the result is the same bit for bit for any number of
     threads.  Below ``minimum`` stored entries, or with one thread, it is one call.
 
