@@ -288,3 +288,37 @@ def test_the_interpolation_is_the_block_matrix_without_its_zeros():
     mine = affine_aggregation._interpolation(blocks, labels, count)
     for name in ("data", "indices", "indptr"):
         assert np.array_equal(getattr(mine, name), getattr(expected, name))
+
+
+@pytest.mark.parametrize("entries", [1, 7, 1 << 19])
+def test_diagonal_blocks_are_the_dense_matrix_blocks(monkeypatch, entries):
+    # by chunks of rows of about _PRODUCT_ENTRIES stored entries; duplicates summed, unsorted
+    # rows, empty rows (leading ones too) and a matrix with nothing stored
+    monkeypatch.setattr(affine_aggregation, "_PRODUCT_ENTRIES", entries)
+    rng = np.random.default_rng(6)
+    nb = 40
+    a = sp.random(4 * nb, 4 * nb, density=0.08, format="coo", random_state=rng)
+    a.row[a.row < 9] += 9  # the first rows empty
+    doubled = sp.coo_matrix((np.r_[a.data, 2 * a.data], (np.r_[a.row, a.row], np.r_[a.col, a.col])),
+                            shape=a.shape)
+    for matrix in (a.tocsr(), doubled, doubled.tocsr(), sp.csr_matrix(a.shape)):
+        dense = matrix.toarray()
+        expected = np.stack([dense[4 * k:4 * k + 4, 4 * k:4 * k + 4] for k in range(nb)])
+        assert_allclose(affine_aggregation.diagonal_blocks(matrix), expected, rtol=1e-15, atol=0)
+
+
+def test_the_cycle_writes_into_out_and_gives_the_same_bits():
+    packing = refdem.gallery.random_packing(300, seed=1, overlap=0.1)
+    matrix, fixed, centres = _exact_system(packing)
+    for coarsest in (40, 10**6):  # several levels; none (the coarsest solve alone)
+        cycle = AffineAggregationCycle(matrix, centres, fixed=fixed, coarsest=coarsest)
+        r = np.random.default_rng(3).normal(size=matrix.shape[0])
+        r[fixed] = 0.0
+        new = cycle(r)
+        out = np.full_like(r, np.nan)
+        assert cycle(r, out=out) is out
+        assert np.array_equal(out, new) and np.array_equal(cycle(r), new)
+        assert new is not cycle(r)  # without out: a new array every call
+        for bad in (r, np.empty(r.size + 1), np.empty(r.size, dtype=np.float32)):
+            with pytest.raises(ValueError, match="out must be"):
+                cycle(r, out=bad)

@@ -752,7 +752,7 @@ class ExactAssembly(Assembly):
                                system, flows=self.flows)
             self.flows = None  # in the forms now
             problem = Problem(system=system, rtol=rtol, x0=guess, max_iterations=max_iterations,
-                              given_forms=forms, m_matrix=False, positions=a.positions, block=4)
+                              given_forms=forms, m_matrix=False, block=4)
             if name == "affine-aggregation":
                 report = self._affine_aggregation(problem)
             else:
@@ -796,8 +796,9 @@ class ExactAssembly(Assembly):
         cycle = self.cycle()
         low, share = AFFINE_BUDGET
         budget = problem.max_iterations or max(low, problem.system.rhs.size // share)
-        return _pcg(problem, cycle, "affine-aggregation", budget, start, problem.x0,
-                    matvec=self.padded)
+        z = np.empty(problem.system.rhs.size)  # the one preconditioned residual CG keeps
+        return _pcg(problem, lambda r: cycle(r, out=z), "affine-aggregation", budget, start,
+                    problem.x0, matvec=self.padded)
 
     def _result(self, report: SolverReport, name: str, rtol: float, unknowns: int,
                 start: float) -> ExactEffective:

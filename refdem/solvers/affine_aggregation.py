@@ -82,7 +82,7 @@ MIN_REDUCTION = 0.8
 #: Stored entries of a product's left factor per chunk (:func:`_product`) [-].
 _PRODUCT_ENTRIES = 1 << 19
 #: Blocks inverted at a time by the smoother's set-up (bounds its temporaries) [-].
-_CHUNK = 1 << 16
+_CHUNK = 1 << 14
 #: Products with fewer stored entries run in one thread: below, waking a second one costs
 #: more than it saves (measured at 17k particles: 1.5 ms a cycle for the first coarse level) [-].
 THREAD_ENTRIES = 1 << 20
@@ -112,14 +112,29 @@ def block_coo(matrix: sp.bsr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def diagonal_blocks(matrix: sp.spmatrix) -> np.ndarray:
-    """The 4 x 4 diagonal blocks of a matrix with interleaved blocks of four, (nb, 4, 4)."""
+    """The 4 x 4 diagonal blocks of a matrix with interleaved blocks of four, (nb, 4, 4).
+
+    By chunks of rows of about :data:`_PRODUCT_ENTRIES` stored entries of
+    its canonical CSR form (a copy only if it has duplicates or unsorted
+    rows): the temporaries are the chunk's, not the matrix's.
+    """
     nb = matrix.shape[0] // 4
-    mask = sp.bsr_matrix((np.ones((nb, 4, 4)), np.arange(nb), np.arange(nb + 1)),
-                         shape=matrix.shape).tocsr()
-    on = sp.coo_matrix(sp.csr_matrix(matrix).multiply(mask))  # one compiled elementwise pass
-    on.sum_duplicates()
+    csr = sp.csr_matrix(matrix)
+    if not csr.has_canonical_format:
+        csr = csr.copy()
+        csr.sum_duplicates()
     out = np.zeros((nb, 4, 4))
-    out[on.row // 4, on.row % 4, on.col % 4] = on.data
+    indptr = csr.indptr
+    # the row of every _PRODUCT_ENTRIES-th stored entry starts a chunk (none if none stored)
+    cuts = np.unique(np.searchsorted(indptr, np.arange(0, csr.nnz, _PRODUCT_ENTRIES), "right") - 1)
+    edges = [*cuts.tolist(), 4 * nb] if cuts.size else []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        start, stop = int(indptr[lo]), int(indptr[hi])
+        rows = np.repeat(np.arange(lo, hi), np.diff(indptr[lo:hi + 1]))
+        columns = csr.indices[start:stop]
+        on = columns // 4 == rows // 4
+        rows, columns = rows[on], columns[on]
+        out[rows // 4, rows % 4, columns % 4] = csr.data[start:stop][on]
     return out
 
 
@@ -348,7 +363,7 @@ class _Level:
     prolongation: Callable[[np.ndarray, np.ndarray], None]  # out[:] = P x
     restriction: Callable[[np.ndarray, np.ndarray], None]   # out[:] = P^T x
     matrix: sp.csr_matrix | None      # A (None for a finest level given by its products)
-    buffers: tuple[np.ndarray, ...]   # x, s, t of this level, the restricted residual
+    buffers: tuple   # t of this level, the restricted residual, the next level's x (or None)
 
 
 class AffineAggregationCycle:
@@ -458,7 +473,11 @@ class AffineAggregationCycle:
                 level_product = row_block_matvec(current, minimum=THREAD_ENTRIES)
                 current = _decoupled(_symmetric(_product(
                     level.restriction, _product(current, level.interpolation))), below)
-            buffers = (*(np.empty(4 * nb) for _ in range(3)), np.empty(4 * level.count))
+            # t (A x, then r - A x, then P x) and the restricted residual; the next level's
+            # x (the caller gives the finest's; the coarsest solve returns its own)
+            deeper = depth + 1 < len(shape.shapes)
+            buffers = (np.empty(4 * nb), np.empty(4 * level.count),
+                       np.empty(4 * level.count) if deeper else None)
             smoothing = _block_diagonal(_smoother(blocks, level.keep, omega))
             del blocks
             self.levels.append(_Level(level_product, smoothing,
@@ -482,30 +501,45 @@ class AffineAggregationCycle:
         """Unknowns per level, finest first [-]."""
         return self.hierarchy.sizes
 
-    def __call__(self, residual: np.ndarray) -> np.ndarray:
-        """Return ``B r`` for the residual ``r`` of the finest level (a new array)."""
-        return self._cycle(0, np.asarray(residual, dtype=float)).copy()
+    def __call__(self, residual: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Return ``B r`` for the residual ``r`` of the finest level: a new array, or ``out``.
 
-    def _cycle(self, depth: int, r: np.ndarray) -> np.ndarray:
+        ``out`` (a float array like ``r``, not sharing its memory) is
+        overwritten and returned: a CG that keeps one preconditioned residual
+        allocates nothing per iteration.
+        """
+        r = np.asarray(residual, dtype=float)
+        if out is not None and (out.shape != r.shape or out.dtype != r.dtype
+                                or np.may_share_memory(out, r)):
+            raise ValueError("out must be a float array of the residual's shape, apart from it")
+        if not self.levels:
+            z = self._cycle(0, r, None)
+            if out is None:
+                return z
+            out[:] = z
+            return out
+        return self._cycle(0, r, np.empty_like(r) if out is None else out)
+
+    def _cycle(self, depth: int, r: np.ndarray, x: np.ndarray | None) -> np.ndarray:
+        """``x = B_depth r`` (``x`` a buffer of the level above, or the caller's), returned."""
         if depth == len(self.levels):
             if self._factor is None:
                 return self._coarse_smoothing @ r
             return sla.cho_solve(self._factor, r, check_finite=False)
-        # the returned x is a buffer of this level: its caller uses it before the next cycle
         level = self.levels[depth]
-        x, s, t, coarse_r = level.buffers
+        t, coarse_r, coarse_x = level.buffers
         x.fill(0.0)
         _add_block_product(level.smoothing, r, x)
         level.product(x, t)
-        np.subtract(r, t, out=s)
-        level.restriction(s, coarse_r)
-        coarse = self._cycle(depth + 1, coarse_r)
+        np.subtract(r, t, out=t)
+        level.restriction(t, coarse_r)
+        coarse = self._cycle(depth + 1, coarse_r, coarse_x)
         coarse *= self.scale
         level.prolongation(coarse, t)
         x += t
         level.product(x, t)
-        np.subtract(r, t, out=s)
-        _add_block_product(level.smoothing, s, x)
+        np.subtract(r, t, out=t)
+        _add_block_product(level.smoothing, t, x)
         return x
 
 
