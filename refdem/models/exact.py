@@ -399,7 +399,7 @@ def block_system(scene: Scene, *, bodies: multicontact.Geometry, kappa: float,
 PATTERNS_PER_GEOMETRY = 2
 #: Contacts per chunk of the per-contact passes (:meth:`PortOperator.diagonal_blocks`, the
 #: rows of the port jumps in :class:`Pattern`; bounds their temporaries) [-].
-_CONTACT_CHUNK = 1 << 15
+_CONTACT_CHUNK = 1 << 13
 #: Contacts from which the diagonal blocks' two halves are summed on two threads [-].
 _THREADED_CONTACTS = 1 << 16
 #: The upper triangle of a 4 x 4 block, rows and columns.
@@ -508,16 +508,15 @@ class PortOperator:
         jumps = self.jumps
         nb, m = self.shape[0] // 4, self.k.size
         u = jumps.matrix.data.reshape(-1, 4)
-        blocks = jumps.end_blocks()
 
         def add(start: int, stop: int, upper: np.ndarray) -> None:
             for lo, hi in chunk_bounds(stop, _CONTACT_CHUNK, start=start):
                 ends = u[2 * lo:2 * hi]
                 products = ends[:, _UPPER[0]] * ends[:, _UPPER[1]]
                 weights = np.repeat(self.k[lo:hi].astype(float), 2)
+                blocks = jumps.end_blocks(lo, hi)
                 pointers = np.arange(2 * (hi - lo) + 1, dtype=blocks.dtype)
-                csc_scatter(nb, 2 * (hi - lo), 10, pointers, blocks[2 * lo:2 * hi], weights,
-                            products, upper)
+                csc_scatter(nb, 2 * (hi - lo), 10, pointers, blocks, weights, products, upper)
 
         upper = np.zeros((nb, 10))
         add_halves(add, m, upper, minimum=_THREADED_CONTACTS)
@@ -560,9 +559,9 @@ class Jumps:
         self.gather = row_block_matvec(self.matrix, minimum=THREAD_ENTRIES)
         self.scatter = transpose_matvec(self.matrix, minimum=THREAD_ENTRIES)
 
-    def end_blocks(self) -> np.ndarray:
-        """The block of every contact end, ``2 k``: the first particle's, ``2 k + 1``: the second's."""
-        return np.column_stack([self.first, self.second]).ravel()
+    def end_blocks(self, lo: int, hi: int) -> np.ndarray:
+        """The blocks of the ends of contacts ``lo:hi``: the first particle's, then the second's."""
+        return np.column_stack([self.first[lo:hi], self.second[lo:hi]]).ravel()
 
 
 class Pattern:
@@ -614,18 +613,28 @@ class Pattern:
         self.arm = np.zeros(count)
         np.maximum.at(self.arm, first, arms[:, 0])
         np.maximum.at(self.arm, second, arms[:, 1])
-        self.neck_radii = geo.neck_radii[self.contacts]
+        self._necks = geo.neck_radii  # the scene geometry's own (a view): see neck_radii
         self.top_rows, self.bottom_rows = (4 * self.number[side][self.number[side] >= 0]
                                            for side in (scene.top, scene.bottom))
         self.fixed = np.zeros(4 * count, dtype=bool)
         self.fixed[self.top_rows] = self.fixed[self.bottom_rows] = True
-        self.centres = scene.packing.centers[self.particles]
+        self._centers = scene.packing.centers  # the packing's own: see centres
         self.axis = scene.axis
         # stored 4 x 4 blocks of the assembled matrix: the diagonal and both ends of every
         # contact (a scene's pairs are distinct)
         self.nonzeros = 16 * (count + 2 * m)
         self._hierarchy: AffineHierarchy | None = None
         self._galerkin: PortGalerkin | None = None
+
+    @property
+    def centres(self) -> np.ndarray:
+        """Centre of every active particle, in block order [m] (gathered on use)."""
+        return self._centers[self.particles]
+
+    @property
+    def neck_radii(self) -> np.ndarray:
+        """Neck radius of every active contact [m] (gathered on use: only a grain boundary needs it)."""
+        return self._necks[self.contacts]
 
     @property
     def positions(self) -> np.ndarray:
@@ -707,11 +716,16 @@ class ExactAssembly(Assembly):
         self.full = PortOperator(pattern.jumps, self.k_c, self.body_terms)
         self.padded = PortOperator(pattern.jumps, self.k_c, self.body_terms, pattern.fixed,
                                    buffer=self.full.y)
-        self.prescribed = np.zeros(4 * pattern.count)
-        self.prescribed[pattern.top_rows] = self.voltage
         self.flows = self.full @ self.prescribed
         self.rhs = -self.flows
         self.rhs[pattern.fixed] = 0.0
+
+    @property
+    def prescribed(self) -> np.ndarray:
+        """``x_p``: the top electrode's potential on its ``V`` rows, 0 elsewhere [V] (a new array)."""
+        out = np.zeros(4 * self.pattern.count)
+        out[self.pattern.top_rows] = self.voltage
+        return out
 
     def solve(self, *, method: str | ExplicitOptions, rtol: float, x0: np.ndarray | None,
               max_iterations: int | None, start: float) -> ExactEffective:
@@ -804,7 +818,7 @@ class ExactAssembly(Assembly):
                 start: float) -> ExactEffective:
         scene, a = self.scene, self.pattern
         n, voltage = scene.packing.n, self.voltage
-        scaled = np.array(report.x) + self.prescribed
+        scaled = np.asarray(report.x) + self.prescribed
         flows = self.full @ scaled          # S A S x: the V rows are A x's, the E rows / ell
         i_top, i_bottom = float(flows[a.top_rows].sum()), float(flows[a.bottom_rows].sum())
         current = 0.5 * (i_top - i_bottom)

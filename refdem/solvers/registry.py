@@ -148,8 +148,13 @@ def _pcg(problem: Problem, preconditioner: Callable[[np.ndarray], np.ndarray] | 
                  precondition=preconditioner, ops=BLAS, residual=rhs - matrix @ x)
         if scale is not None:
             x *= scale
-        # The true residual of the original system for the report.
-        r = problem.system.rhs - problem.system.matrix @ x
+        # The true residual of the original system for the report (unscaled: with the CG's
+        # own products, into its product's buffer, the same numbers as matrix @ x)
+        if scale is None:
+            matvec(x, product)
+            r = np.subtract(problem.system.rhs, product, out=product)
+        else:
+            r = problem.system.rhs - problem.system.matrix @ x
     report = SolverReport(x=x, name=name, iterations=run.state.iteration,
                           residual_norm=float(np.linalg.norm(r)),
                           error_estimate=float(rule.estimate),
