@@ -143,3 +143,27 @@ def test_fields_held_fixed_take_nothing_from_the_coarse_level():
     assert_allclose(mine.toarray(), expected.toarray(), rtol=0,
                     atol=SUMS * np.abs(expected).max())
     assert (mine != mine.T).nnz == 0
+
+
+def test_the_summation_order_depends_on_neither_chunk_nor_threads(monkeypatch):
+    # every contact between two aggregates first, then those within one, each in the
+    # contacts' order: the same bits for any chunk size and on one or two threads
+    from refdem.solvers import port_galerkin
+
+    scene = refdem.prepare(refdem.gallery.random_packing(3000, seed=4))
+    assembly = multicontact_exact.ExactModel().assemble(
+        scene, conductivity=3.0e5, grain_boundary=None, voltage=1.0)
+    shapes, contacts = assembly.pattern.hierarchy()
+    first = contacts(assembly.k_c, assembly.body_terms).data
+    monkeypatch.setattr(port_galerkin, "_THREADED", 1)  # the two halves
+    for chunk in (1, 7, 1 << 20):
+        monkeypatch.setattr(port_galerkin, "_CHUNK", chunk)
+        halves = contacts(assembly.k_c, assembly.body_terms).data
+        if chunk == 1:
+            reference = halves
+        assert np.array_equal(halves, reference)
+    assert_allclose(reference, first, rtol=0, atol=SUMS * np.abs(first).max())
+    monkeypatch.setattr(port_galerkin, "_THREADED", 1 << 30)  # one pass, any chunk
+    for chunk in (3, 1 << 20):
+        monkeypatch.setattr(port_galerkin, "_CHUNK", chunk)
+        assert np.array_equal(contacts(assembly.k_c, assembly.body_terms).data, first)

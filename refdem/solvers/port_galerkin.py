@@ -23,8 +23,9 @@ them (:func:`~refdem.solvers.affine_aggregation.hierarchy`'s next level
 leaves them out).
 
 Nothing of size ``J`` is formed: :class:`PortGalerkin` finds the slots of
-every contact's blocks in the coarse block pattern once per geometry (four
-integers per contact) and lays the coarse matrix out as CSR (its column
+every contact's blocks in the coarse block pattern once per geometry (two
+integers per contact: the slots of ``(a, b)`` and ``(b, a)``; the diagonal
+ones follow from the aggregates) and lays the coarse matrix out as CSR (its column
 indices and row pointers, shared read-only by every solve); each set of
 conductances scatters the outer products of its vectors scaled by
 ``sqrt(K)`` straight into the CSR entries by scipy's compiled kernel (no
@@ -46,7 +47,7 @@ from .affine_aggregation import Shape
 __all__ = ["PortGalerkin"]
 
 #: Contacts per chunk of the scatter (bounds its temporaries: about 50 numbers per contact) [-].
-_CHUNK = 1 << 15
+_CHUNK = 1 << 13
 #: Contacts from which the two halves are scattered on two threads [-].
 _THREADED = 1 << 16
 
@@ -95,14 +96,13 @@ class PortGalerkin:
         np.cumsum(np.repeat(4 * np.diff(graph.indptr), 4), out=self.indptr[1:])
         for array in (self.indices, self.indptr):
             array.flags.writeable = False  # shared by every solve's matrix
-        # every contact's block slots: (a, a), (a, b), (b, a), (b, b); -1 for the second and
-        # third when both ends are in one aggregate
-        self.slots = np.full((first.size, 4), -1, dtype=self.index)
+        # every contact's slots of the blocks (a, b) and (b, a), -1 when both ends are in one
+        # aggregate; those of (a, a) and (b, b) are the diagonal's of a and b
+        self.slots = np.full((first.size, 2), -1, dtype=self.index)
         for lo, hi in chunk_bounds(first.size, 16 * _CHUNK):  # bounds the temporaries
             a, b = shape.labels[first[lo:hi]], shape.labels[second[lo:hi]]
-            self.slots[lo:hi, 0], self.slots[lo:hi, 3] = diagonal[a], diagonal[b]
             apart = np.flatnonzero(a != b)
-            for column, (row, col) in ((1, (a, b)), (2, (b, a))):
+            for column, (row, col) in ((0, (a, b)), (1, (b, a))):
                 wanted = row[apart].astype(np.int64) * count + col[apart]
                 found = np.searchsorted(keys, wanted)
                 if np.any(found >= keys.size) or not np.array_equal(keys[found], wanted):
@@ -154,35 +154,46 @@ class PortGalerkin:
 
         Each contact's vectors are scaled by ``sqrt(K_k)``, so that every
         block is an outer product of two of them, each entry one product
-        (``v v^T`` symmetric to the bit).  Chunk by chunk, the contacts
-        between two aggregates first and then those within one, each kind in
-        the contacts' order (the chunk size is part of the summation order;
-        the number of threads is not).
+        (``v v^T`` symmetric to the bit).  The contacts between two
+        aggregates first and then those within one, each kind in the
+        contacts' order, by chunks (the summation order depends on neither
+        the chunk size nor the number of threads).
         """
-        shape = self.shape
-        keep, offsets = shape.keep, shape.offsets
         quads = data.reshape(-1, 4)
-        for lo, hi in chunk_bounds(stop, _CHUNK, start=start):
-            i, j = self.first[lo:hi], self.second[lo:hi]
-            v = np.empty((hi - lo, 2, 4))
-            for end, block in ((0, i), (1, j)):
-                u = self.ends[lo:hi, end]
-                np.multiply(self._free[block], u[:, 0], out=v[:, end, 0])
-                np.multiply(offsets[block], v[:, end, :1], out=v[:, end, 1:])
-                v[:, end, 1:] += u[:, 1:] if self._fields else keep[block, 1:] * u[:, 1:]
-            v *= np.sqrt(conductances[lo:hi])[:, None, None]
-            slots = self.slots[lo:hi]
-            apart = slots[:, 1] >= 0
-            # four blocks per contact between two aggregates, (a, a), (a, b), (b, a), (b, b):
-            # row r of the block of (x, y) is x_r y, so the kernel's weights are x_r and its
-            # vectors y, and no block is formed
-            pair = v[apart].reshape(-1, 8)
-            self._add(quads, slots[apart].ravel(), np.repeat(pair.reshape(-1, 2, 4), 2, axis=1),
-                      np.tile(pair, 2))
-            # one per contact within an aggregate: v = v_i + v_j on it
-            together = ~apart
-            inside = v[together, 0] + v[together, 1]
-            self._add(quads, slots[together, 0], inside, inside)
+        for within in (False, True):
+            for lo, hi in chunk_bounds(stop, _CHUNK, start=start):
+                chunk = self.slots[lo:hi]
+                picked = lo + np.flatnonzero((chunk[:, 0] < 0) == within)
+                if not picked.size:
+                    continue
+                v = self._vectors(picked, conductances)
+                if within:  # one block per contact, (a, a) with v = v_i + v_j on it
+                    inside = v[:, 0] + v[:, 1]
+                    self._add(quads, self.diagonal[self.shape.labels[self.first[picked]]],
+                              inside, inside)
+                    continue
+                # four blocks per contact between two aggregates, (a, a), (a, b), (b, a),
+                # (b, b): row r of the block of (x, y) is x_r y, so the kernel's weights are
+                # x_r and its vectors y, and no block is formed
+                labels = self.shape.labels
+                slots = np.empty((picked.size, 4), dtype=self.index)
+                slots[:, 0] = self.diagonal[labels[self.first[picked]]]
+                slots[:, 1:3] = self.slots[picked]
+                slots[:, 3] = self.diagonal[labels[self.second[picked]]]
+                pair = v.reshape(-1, 8)
+                self._add(quads, slots.ravel(), np.repeat(v, 2, axis=1), np.tile(pair, 2))
+
+    def _vectors(self, picked: np.ndarray, conductances: np.ndarray) -> np.ndarray:
+        """``sqrt(K_k) (T_i^T u_i, T_j^T u_j)`` of the contacts ``picked``, (k, 2, 4)."""
+        keep, offsets = self.shape.keep, self.shape.offsets
+        v = np.empty((picked.size, 2, 4))
+        for end, block in ((0, self.first[picked]), (1, self.second[picked])):
+            u = self.ends[picked, end]
+            np.multiply(self._free[block], u[:, 0], out=v[:, end, 0])
+            np.multiply(offsets[block], v[:, end, :1], out=v[:, end, 1:])
+            v[:, end, 1:] += u[:, 1:] if self._fields else keep[block, 1:] * u[:, 1:]
+        v *= np.sqrt(conductances[picked])[:, None, None]
+        return v
 
     def _add(self, quads: np.ndarray, slots: np.ndarray, weights: np.ndarray,
              vectors: np.ndarray) -> None:
