@@ -16,8 +16,12 @@ base, base, this, ...) so that both see the same machine:
   10^6 (one call of each per process), the exact model first: its peak RSS
   (VmHWM, and ru_maxrss of the child) is read before the paper's network runs;
   at 10^5 also rtol 1e-9.  10^7 for this code only, if 10x the 10^6 peak fits
-  in 16 GB; otherwise the largest of 5 x 10^6 and 3 x 10^6 whose estimate fits
-  (the scaling towards 10^7, one call, no paper network).
+  the memory budget (``--memory-budget``, default the target's 16 GB);
+  otherwise first the largest of 5 x 10^6 and 3 x 10^6 whose estimate fits
+  (the scaling towards 10^7, one call, no paper network), then 10^7 if that
+  run's peak scaled to 10^7 fits (one call, no paper network).  The verdict
+  is always against 16 GB: a larger budget only lets a larger machine
+  measure a 10^7 that misses it.
 - ``sweep``: the exact model's calibration on snapshot 2
   (``refdem.study.calibration.calibrate`` to Table 1's sample 2, 6.14e5 S/m, on
   one prepared scene: its solves reuse the scene, and in this code the cached
@@ -69,9 +73,10 @@ RUNS = 5
 #: Issue 23's targets.
 TARGETS = {"snapshot_s": 0.35, "snapshot_ratio": 6.0, "million_s": 15.0, "million_gb": 3.0,
            "million_ratio": 6.0, "ten_million_gb": 16.0, "tight": 1e-6, "study_share": 1 / 3}
-#: 10^7 runs only if ten times the 10^6 peak stays below this [GB].
+#: 10^7 runs only if its estimate stays below this (by default; ``--memory-budget``) [GB].
 TEN_MILLION_BUDGET_GB = 16.0
-#: Otherwise the largest of these whose estimate (its share of the 10^6 peak) fits [-].
+#: Else the largest of these whose estimate (its share of the 10^6 peak) fits, and 10^7 after
+#: it if its peak scaled to 10^7 fits [-].
 LARGE_SIZES = (5_000_000, 3_000_000)
 RATIOS = tuple(float(r) for r in __import__("numpy").logspace(4, 9, 16)) + (None,)
 
@@ -459,6 +464,9 @@ def main(argv: list[str]) -> None:
                              "rebuild its tables")
     parser.add_argument("--from-json", type=Path,
                         help="rebuild the tables (.md) from a results file of an earlier run")
+    parser.add_argument("--memory-budget", type=float, default=TEN_MILLION_BUDGET_GB,
+                        metavar="GB", help="run 10^7 only if its estimate fits this (default "
+                        "the target's 16 GB; the verdict is against 16 GB whatever the budget)")
     parser.add_argument("--skip", nargs="*", default=(),
                         choices=("snapshot", "scale", "million", "ten-million", "sweep", "study",
                                  "profile", "petsc"))
@@ -521,20 +529,32 @@ def main(argv: list[str]) -> None:
             "--worker", "profile", "--n", "1000000"])]}
         data["profile_million_uptime"] = [before, uptime()]
     if "ten-million" not in skip and "1000000" in data["scale"]:
+        budget = args.memory_budget
+        data["memory_budget_gb"] = budget
         peak = max(o["memory_exact"]["vmhwm_mb"] for o in data["scale"]["1000000"]["this"])
         estimate = 10 * peak / 1024
         data["ten_million_estimate_gb"] = estimate
-        if estimate <= TEN_MILLION_BUDGET_GB:
-            data["ten_million"] = _run("this", codes["this"], ["--worker", "scale", "--n",
-                                                               "10000000", "--no-paper"])
-        else:
-            data["ten_million_skipped"] = (f"10 x the 10^6 peak ({peak / 1024:.2f} GB) = "
-                                           f"{estimate:.1f} GB > {TEN_MILLION_BUDGET_GB} GB")
+        why = f"10 x the 10^6 peak ({peak / 1024:.2f} GB) = {estimate:.1f} GB"
+        if estimate > budget:
             for n in LARGE_SIZES:
-                if n / 1e6 * peak / 1024 <= TEN_MILLION_BUDGET_GB:
+                if n / 1e6 * peak / 1024 <= budget:
                     data["largest"] = _run("this", codes["this"], ["--worker", "scale", "--n",
                                                                    str(n), "--no-paper"])
+                    largest = data["largest"]["memory_exact"]["vmhwm_mb"] / 1024
+                    estimate = 1e7 / n * largest
+                    data["ten_million_estimate_gb"] = estimate
+                    why = (f"{why}; {1e7 / n:g} x the {n / 1e6:g} x 10^6 peak "
+                           f"({largest:.2f} GB) = {estimate:.1f} GB")
                     break
+        if estimate <= budget:
+            data["ten_million_basis"] = why  # the estimate it ran on
+            try:
+                data["ten_million"] = _run("this", codes["this"], ["--worker", "scale", "--n",
+                                                                   "10000000", "--no-paper"])
+            except RuntimeError as error:  # e.g. killed for memory: the rest of the run stands
+                data["ten_million_failed"] = str(error)[:300]
+        else:
+            data["ten_million_skipped"] = f"{why} > {budget:g} GB"
     if "study" not in skip:
         data["study"] = interleaved(codes, ["--worker", "study"], 1)
     if "petsc" not in skip:
@@ -723,18 +743,22 @@ def tables(report: C.Report) -> None:  # noqa: C901  (one section per measuremen
                              _verdict(diff <= TARGETS["tight"]),
                              f"{hundred[0]['iterations'][0]} / {hundred[0]['tight_iterations']} "
                              "iterations"])
+    if "largest" in data:
+        verdicts.append(_largest_row(data))
     if "ten_million" in data:
         out = data["ten_million"]
         gb = out["memory_exact"]["vmhwm_mb"] / 1024
         verdicts.append(["10^7 exact model (this code, one run)",
                          f"{C.fmt_s(out['exact'][0])}, {gb:.2f} GB", "measured, <= 16 GB",
                          _verdict(gb <= TARGETS["ten_million_gb"]),
-                         f"{out['iterations'][0]} iterations, load {out['loadavg']}"])
+                         f"{out['iterations'][0]} iterations, load {out['loadavg']}; run with "
+                         f"a budget of {data.get('memory_budget_gb', TEN_MILLION_BUDGET_GB):g} GB"])
+    elif "ten_million_failed" in data:
+        verdicts.append(["10^7 exact model", "failed", "measured, <= 16 GB", "not measured",
+                         f"{data['ten_million_basis']}; {data['ten_million_failed']}"])
     elif "ten_million_skipped" in data:
         verdicts.append(["10^7 exact model", "not run", "measured, <= 16 GB", "not measured",
                          f"skipped: {data['ten_million_skipped']}"])
-        if "largest" in data:
-            verdicts.append(_largest_row(data))
     if "sweep" in data:
         rows = []
         sweep = data["sweep"]
