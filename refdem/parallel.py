@@ -170,8 +170,8 @@ def row_block_matvec(matrix, threads: int | None = None, *, minimum: int = 1 << 
 
     Parameters
     ----------
-    matrix : scipy.sparse.csr_matrix
-        The operator.
+    matrix : scipy.sparse.csr_matrix or bsr_matrix
+        The operator (a BSR one is split by block rows).
     threads : int, optional
         Number of blocks (default :func:`num_threads`).
     minimum : int, optional
@@ -179,16 +179,22 @@ def row_block_matvec(matrix, threads: int | None = None, *, minimum: int = 1 << 
     """
     threads = num_threads() if threads is None else threads
     rows, cols = matrix.shape
-    kernel = sparse_kernel("csr_matvec")
+    # a BSR matrix by block rows (scipy's kernel sums each row's entries in column order,
+    # as the CSR one does: the same bits as the CSR matrix of the same entries)
+    bsr = matrix.format == "bsr"
+    height, width = matrix.blocksize if bsr else (1, 1)
+    kernel = sparse_kernel("bsr_matvec" if bsr else "csr_matvec")
     if kernel is None or matrix.indices.dtype != matrix.indptr.dtype:  # pragma: no cover
         def fallback(x, out):
             out[:] = matrix @ x
         return fallback
-    if threads <= 1 or rows < 2 * threads or matrix.nnz < minimum:
-        bounds = [(0, rows)]
+    blocks = rows // height
+    if threads <= 1 or blocks < 2 * threads or matrix.nnz < minimum:
+        bounds = [(0, blocks)]
     else:
         bounds = _row_cuts(matrix.indptr, threads)
-    parts = [(lo, hi, *_csr_part(matrix, lo, hi)) for lo, hi in bounds]
+    data = matrix.data.reshape(-1) if bsr else matrix.data
+    parts = [(lo, hi, matrix.indptr[lo:hi + 1]) for lo, hi in bounds]
     dtype = matrix.data.dtype
 
     def product(x, out):
@@ -196,11 +202,15 @@ def row_block_matvec(matrix, threads: int | None = None, *, minimum: int = 1 << 
             out[:] = matrix @ x
             return
         calls = []
-        for lo, hi, indptr, indices, data in parts:
-            def call(lo=lo, hi=hi, indptr=indptr, indices=indices, data=data):
-                target = out[lo:hi]
+        for lo, hi, indptr in parts:
+            def call(lo=lo, hi=hi, indptr=indptr):
+                target = out[height * lo:height * hi]
                 target.fill(0)
-                kernel(hi - lo, cols, indptr, indices, data, x, target)
+                if bsr:
+                    kernel(hi - lo, cols // width, height, width, indptr, matrix.indices, data,
+                           x, target)
+                else:
+                    kernel(hi - lo, cols, indptr, matrix.indices, data, x, target)
             calls.append(call)
         _run(calls, threads)
     return product

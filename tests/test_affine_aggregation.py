@@ -322,3 +322,43 @@ def test_the_cycle_writes_into_out_and_gives_the_same_bits():
         for bad in (r, np.empty(r.size + 1), np.empty(r.size, dtype=np.float32)):
             with pytest.raises(ValueError, match="out must be"):
                 cycle(r, out=bad)
+
+
+def test_the_cycle_may_work_in_a_callers_buffer():
+    # the exact model hands the cycle the CG's product buffer as its finest work vector
+    scene = refdem.prepare(refdem.gallery.random_packing(2000, seed=3))
+    assembly = multicontact_exact.ExactModel().assemble(
+        scene, conductivity=1.0, grain_boundary=None, voltage=1.0)
+    r = np.random.default_rng(1).normal(size=assembly.rhs.size)
+    r[assembly.pattern.fixed] = 0.0
+    own = assembly.cycle()(r)
+    work = np.full(r.size, np.nan)
+    shared = assembly.cycle(work)
+    assert shared.levels and shared.levels[0].buffers[0] is work
+    assert np.array_equal(shared(r), own)
+    work[:] = np.inf  # whatever it holds between applications
+    assert np.array_equal(shared(r), own)
+    with pytest.raises(ValueError, match="work vector"):
+        assembly.cycle(np.empty(r.size - 4))
+
+
+@pytest.mark.parametrize("entries", [16, 700, 1 << 30])
+def test_products_and_diagonal_blocks_of_a_bsr_matrix_are_its_csr_ones(monkeypatch, entries):
+    # the first coarse matrix comes as BSR: by block rows, each converted to CSR, the products
+    # and diagonal blocks are those of its CSR matrix (the same entries, zeros stored) bit for bit
+    monkeypatch.setattr(affine_aggregation, "_PRODUCT_ENTRIES", entries)
+    rng = np.random.default_rng(7)
+    nb = 120
+    pattern = sp.random(nb, nb, density=0.05, format="csr", random_state=rng) + sp.eye(nb)
+    pattern = sp.csr_matrix(pattern)
+    pattern.sort_indices()
+    data = rng.normal(size=(pattern.nnz, 4, 4))
+    data[:, 0, 1] = 0.0
+    bsr = sp.bsr_matrix((data, pattern.indices, pattern.indptr), shape=(4 * nb, 4 * nb))
+    csr = bsr.tocsr()
+    b = sp.random(4 * nb, 50, density=0.1, format="csr", random_state=rng)
+    mine, theirs = affine_aggregation._product(bsr, b), affine_aggregation._product(csr, b)
+    for name in ("data", "indices", "indptr"):
+        assert np.array_equal(getattr(mine, name), getattr(theirs, name))
+    assert np.array_equal(affine_aggregation.diagonal_blocks(bsr),
+                          affine_aggregation.diagonal_blocks(csr))

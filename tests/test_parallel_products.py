@@ -103,3 +103,24 @@ def test_chunk_bounds_cover_the_range_from_its_start():
     assert chunk_bounds(10, 4) == [(0, 4), (4, 8), (8, 10)]
     assert chunk_bounds(10, 4, start=3) == [(3, 7), (7, 10)]
     assert chunk_bounds(3, 4, start=3) == []
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_block_rows_are_the_csr_product_of_the_same_entries_bit_for_bit(threads):
+    # a BSR matrix by block rows: each row summed in column order, as scipy's CSR product of
+    # the same entries (zeros inside the blocks stored too) sums it
+    rng = np.random.default_rng(3)
+    blocks, rows, cols = 40_000, 6_000, 5_000
+    data = rng.normal(size=(blocks, 4, 4))
+    data[rng.random(size=data.shape) < 0.2] = 0.0
+    pattern = sp.random(rows, cols, density=blocks / (rows * cols), format="csr", random_state=rng)
+    pattern.sum_duplicates()
+    pattern.sort_indices()
+    bsr = sp.bsr_matrix((data[:pattern.nnz], pattern.indices, pattern.indptr),
+                        shape=(4 * rows, 4 * cols))
+    csr = bsr.tocsr()
+    assert csr.nnz == 16 * pattern.nnz  # the zeros stay stored
+    x = rng.normal(size=4 * cols)
+    out = np.full(4 * rows, np.nan)
+    row_block_matvec(bsr, threads, minimum=1)(x, out)
+    assert np.array_equal(out, csr @ x)

@@ -788,13 +788,15 @@ class ExactAssembly(Assembly):
             report = dataclasses.replace(report, x=full)
         return self._result(report, name, rtol, unknowns, start)
 
-    def cycle(self) -> AffineAggregationCycle:
+    def cycle(self, work: np.ndarray | None = None) -> AffineAggregationCycle:
         """The affine-aggregation V-cycle of this system (the pattern's hierarchy, these values).
 
         The finest level is :attr:`full` by its products; the first coarse
         matrix ``T^T A T`` is assembled contact by contact into the slots the
         pattern found (:meth:`Pattern.hierarchy`,
         :class:`~refdem.solvers.port_galerkin.PortGalerkin`), symmetric to the bit.
+        ``work`` is the finest level's work vector, if the caller has one
+        (:meth:`AffineAggregationCycle.from_parts`).
         """
         a = self.pattern
         with one_blas_thread():
@@ -802,17 +804,19 @@ class ExactAssembly(Assembly):
             galerkin = None if contacts is None else contacts(self.k_c, self.body_terms)
             return AffineAggregationCycle.from_parts(
                 shape, self.full, self.padded.diagonal_blocks(), galerkin,
-                finest=None if shape.shapes else self.padded.assembled())
+                finest=None if shape.shapes else self.padded.assembled(), work=work)
 
     def _affine_aggregation(self, problem: Problem) -> SolverReport:
         """CG preconditioned by :meth:`cycle` (:class:`AffineAggregationCycle`)."""
         start = time.perf_counter()
-        cycle = self.cycle()
+        size = problem.system.rhs.size
+        work = np.empty(size)  # the CG's A p and the cycle's work vector, dead in turn
+        cycle = self.cycle(work)
         low, share = AFFINE_BUDGET
-        budget = problem.max_iterations or max(low, problem.system.rhs.size // share)
-        z = np.empty(problem.system.rhs.size)  # the one preconditioned residual CG keeps
+        budget = problem.max_iterations or max(low, size // share)
+        z = np.empty(size)  # the one preconditioned residual CG keeps
         return _pcg(problem, lambda r: cycle(r, out=z), "affine-aggregation", budget, start,
-                    problem.x0, matvec=self.padded)
+                    problem.x0, matvec=self.padded, product=work)
 
     def _result(self, report: SolverReport, name: str, rtol: float, unknowns: int,
                 start: float) -> ExactEffective:

@@ -119,6 +119,16 @@ def diagonal_blocks(matrix: sp.spmatrix) -> np.ndarray:
     rows): the temporaries are the chunk's, not the matrix's.
     """
     nb = matrix.shape[0] // 4
+    if matrix.format == "bsr" and matrix.blocksize == (4, 4):  # the stored diagonal blocks
+        bsr = matrix
+        if not bsr.has_canonical_format:
+            bsr = bsr.copy()
+            bsr.sum_duplicates()
+        rows = np.repeat(np.arange(nb, dtype=bsr.indices.dtype), np.diff(bsr.indptr))
+        on = np.flatnonzero(bsr.indices == rows)
+        out = np.zeros((nb, 4, 4))
+        out[rows[on]] = bsr.data[on]
+        return out
     csr = sp.csr_matrix(matrix)
     if not csr.has_canonical_format:
         csr = csr.copy()
@@ -312,15 +322,18 @@ def _product(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
     parts are copied to their size.  Each row of a product depends on that
     row of ``a`` alone, so the result is scipy's bit for bit.
     """
-    a, b = sp.csr_matrix(a), sp.csr_matrix(b)
+    b = sp.csr_matrix(b)
+    step = a.blocksize[0] if a.format == "bsr" else 1  # a BSR ``a``: by block rows, each as CSR
+    if step == 1:
+        a = sp.csr_matrix(a)
     if a.nnz <= _PRODUCT_ENTRIES:
-        out = sp.csr_matrix(a @ b)
+        out = sp.csr_matrix(_csr_rows(a, 0, a.shape[0]) @ b)
         return sp.csr_matrix((out.data[:out.nnz].copy(), out.indices[:out.nnz].copy(), out.indptr),
                              shape=out.shape)
-    rows = max(1, int(a.shape[0] * _PRODUCT_ENTRIES // a.nnz))
+    rows = max(step, int(a.shape[0] * _PRODUCT_ENTRIES // a.nnz) // step * step)
     data, indices, counts = [], [], []
     for lo in range(0, a.shape[0], rows):
-        part = sp.csr_matrix(a[lo:lo + rows] @ b)
+        part = sp.csr_matrix(_csr_rows(a, lo, min(lo + rows, a.shape[0])) @ b)
         data.append(part.data[:part.nnz].copy())
         indices.append(part.indices[:part.nnz].copy())
         counts.append(np.diff(part.indptr))
@@ -331,6 +344,22 @@ def _product(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
     np.cumsum(np.concatenate(counts), out=indptr[1:])
     return sp.csr_matrix((np.concatenate(data), np.concatenate(indices).astype(kind, copy=False),
                           indptr), shape=(a.shape[0], b.shape[1]))
+
+
+def _csr_rows(a: sp.spmatrix, lo: int, hi: int) -> sp.csr_matrix:
+    """Rows ``lo:hi`` of a CSR matrix, or of a BSR one (block-row aligned) as CSR.
+
+    A BSR matrix's rows come out with every entry of its blocks stored (zeros
+    too) and in column order: the CSR matrix of the same entries.
+    """
+    if a.format != "bsr":
+        return a[lo:hi] if (lo, hi) != (0, a.shape[0]) else a
+    rows, cols = a.blocksize
+    first, last = lo // rows, hi // rows
+    start, stop = int(a.indptr[first]), int(a.indptr[last])
+    part = sp.bsr_matrix((a.data[start:stop], a.indices[start:stop],
+                          a.indptr[first:last + 1] - a.indptr[first]), shape=(hi - lo, a.shape[1]))
+    return part.tocsr()
 
 
 def _symmetric(matrix: sp.spmatrix) -> sp.csr_matrix:
@@ -422,7 +451,8 @@ class AffineAggregationCycle:
     def from_parts(cls, shape: AffineHierarchy, product: Callable[[np.ndarray, np.ndarray], None],
                    diagonal: np.ndarray, galerkin: sp.spmatrix | None, *,
                    damping: float | None = None, scale: float | None = None,
-                   finest: sp.spmatrix | None = None) -> AffineAggregationCycle:
+                   finest: sp.spmatrix | None = None,
+                   work: np.ndarray | None = None) -> AffineAggregationCycle:
         """The cycle of ``shape`` with its finest level given by products.
 
         Parameters
@@ -442,15 +472,21 @@ class AffineAggregationCycle:
             As for the constructor.
         finest : sparse matrix, optional
             ``A`` itself, needed only when ``shape`` has no level.
+        work : ndarray, optional
+            The finest level's work vector (default its own): any array of its
+            size whose contents are dead between applications of the cycle
+            (the CG's product buffer, :func:`refdem.solvers.registry._pcg`).
         """
         _check_options(damping, scale)
         cycle = cls.__new__(cls)
-        cycle._build(shape, product, diagonal, galerkin, finest, damping=damping, scale=scale)
+        cycle._build(shape, product, diagonal, galerkin, finest, damping=damping, scale=scale,
+                     work=work)
         return cycle
 
     def _build(self, shape: AffineHierarchy, product: Callable, diagonal: np.ndarray,
                galerkin: sp.spmatrix | None, finest: sp.spmatrix | None, *,
-               damping: float | None, scale: float | None) -> None:
+               damping: float | None, scale: float | None,
+               work: np.ndarray | None = None) -> None:
         omega = DAMPING if damping is None else float(damping)
         self.scale = CORRECTION_SCALE if scale is None else float(scale)
         self.hierarchy = shape
@@ -466,7 +502,7 @@ class AffineAggregationCycle:
                      else shape.coarsest_keep)
             if depth == 0:
                 matrix, blocks, level_product = None, diagonal, product
-                current = sp.csr_matrix(galerkin)
+                current = galerkin if galerkin.format == "bsr" else sp.csr_matrix(galerkin)
                 diagonal = galerkin = None  # consumed: the smoother overwrites the blocks
             else:
                 matrix, blocks = current, diagonal_blocks(current)
@@ -476,8 +512,10 @@ class AffineAggregationCycle:
             # t (A x, then r - A x, then P x) and the restricted residual; the next level's
             # x (the caller gives the finest's; the coarsest solve returns its own)
             deeper = depth + 1 < len(shape.shapes)
-            buffers = (np.empty(4 * nb), np.empty(4 * level.count),
-                       np.empty(4 * level.count) if deeper else None)
+            t = work if depth == 0 and work is not None else np.empty(4 * nb)
+            if t.shape != (4 * nb,) or t.dtype != np.float64:
+                raise ValueError(f"the work vector must be {4 * nb} float64 numbers")
+            buffers = (t, np.empty(4 * level.count), np.empty(4 * level.count) if deeper else None)
             smoothing = _block_diagonal(_smoother(blocks, level.keep, omega))
             del blocks
             self.levels.append(_Level(level_product, smoothing,

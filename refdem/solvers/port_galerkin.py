@@ -25,11 +25,11 @@ leaves them out).
 Nothing of size ``J`` is formed: :class:`PortGalerkin` finds the slots of
 every contact's blocks in the coarse block pattern once per geometry (two
 integers per contact: the slots of ``(a, b)`` and ``(b, a)``; the diagonal
-ones follow from the aggregates) and lays the coarse matrix out as CSR (its column
-indices and row pointers, shared read-only by every solve); each set of
-conductances scatters the outer products of its vectors scaled by
-``sqrt(K)`` straight into the CSR entries by scipy's compiled kernel (no
-block is formed), from 65,536 contacts on the two halves of them on two
+ones follow from the aggregates) and lays the coarse matrix out as BSR of
+4 x 4 blocks (one column index per block, the block pattern's own, shared
+read-only by every solve); each set of conductances scatters the outer
+products of its vectors scaled by ``sqrt(K)`` straight into the blocks by
+scipy's compiled kernel (no block is formed first), from 65,536 contacts on the two halves of them on two
 threads (:func:`refdem.parallel.add_halves`: the same bits on any number).
 The contributions to ``(a, b)`` and to ``(b, a)`` are transposes of each
 other added in the same order, and every diagonal contribution is
@@ -81,21 +81,13 @@ class PortGalerkin:
         diagonal = np.searchsorted(keys, np.arange(count, dtype=np.int64) * (count + 1))
         if not np.array_equal(keys[diagonal], np.arange(count, dtype=np.int64) * (count + 1)):
             raise ValueError("the coarse block pattern must hold every diagonal block")
-        # the CSR layout of the coarse matrix: row 4a + r holds row r of every block of block
-        # row a in turn, so row r of block slot s (in block row a, of k_a blocks) is the
-        # quad (four entries) 3 indptr[a] + s + r k_a; the layout is the solves' own
-        rows = np.repeat(np.arange(count), np.diff(graph.indptr))
-        lengths = np.diff(graph.indptr)[rows]
-        self.quad = (3 * graph.indptr[rows] + np.arange(blocks)).astype(self.index)
-        self.stride = lengths.astype(self.index)
-        indices = np.empty((4 * blocks, 4), dtype=self.index)
-        for r in range(4):
-            indices[self.quad + r * self.stride] = 4 * graph.indices[:, None] + np.arange(4)
-        self.indices = indices.ravel()
-        self.indptr = np.zeros(4 * count + 1, dtype=self.index)
-        np.cumsum(np.repeat(4 * np.diff(graph.indptr), 4), out=self.indptr[1:])
+        # the layout of the coarse matrix: BSR of 4 x 4 blocks on the graph's pattern (one
+        # column index per block), shared read-only by every solve's matrix; row r of block
+        # slot s is the quad (four entries) 4 s + r of its data
+        self.indices = np.array(graph.indices, dtype=self.index)
+        self.indptr = np.array(graph.indptr, dtype=self.index)
         for array in (self.indices, self.indptr):
-            array.flags.writeable = False  # shared by every solve's matrix
+            array.flags.writeable = False
         # every contact's slots of the blocks (a, b) and (b, a), -1 when both ends are in one
         # aggregate; those of (a, a) and (b, b) are the diagonal's of a and b
         self.slots = np.full((first.size, 2), -1, dtype=self.index)
@@ -115,8 +107,8 @@ class PortGalerkin:
         # the scatter's column pointers: four entries per block slot, four slots per contact
         self._pointers = np.arange(0, 16 * _CHUNK + 1, 4, dtype=self.index)
 
-    def __call__(self, conductances: np.ndarray, bodies: np.ndarray) -> sp.csr_matrix:
-        """The coarse matrix (CSR, sorted, symmetric to the bit) for ``K`` and ``b``.
+    def __call__(self, conductances: np.ndarray, bodies: np.ndarray) -> sp.bsr_matrix:
+        """The coarse matrix (BSR of 4 x 4 blocks, sorted, symmetric to the bit) for ``K`` and ``b``.
 
         Parameters
         ----------
@@ -127,30 +119,29 @@ class PortGalerkin:
 
         Notes
         -----
-        The matrix shares its column indices and row pointers (read-only) with
-        every other solve's; its entries are its own.  Entries that come out
-        zero (the ``V`` of an aggregate of fixed unknowns) stay stored.
+        The matrix shares its block column indices and row pointers (read-only)
+        with every other solve's; its blocks are its own.  Every entry of a
+        stored block is stored, zero or not.
         """
         shape = self.shape
         keep = shape.keep
         body = np.asarray(bodies, dtype=float).reshape(-1, 4)
         if np.any(body[:, 0]):
             raise ValueError("the bodies must be zero on the V unknowns")
-        data = np.zeros(self.indices.size)
+        data = np.zeros((self.indices.size, 4, 4))
         add_halves(lambda lo, hi, out: self._contacts(lo, hi, conductances, out), self.first.size,
                    data, minimum=_THREADED)
         for d in range(1, 4):
-            where = 4 * (self.quad[self.diagonal] + d * self.stride[self.diagonal]) + d
-            data[where] += np.bincount(shape.labels, weights=keep[:, d] * keep[:, d] * body[:, d],
-                                       minlength=shape.count)
-        data[4 * self.quad[self.diagonal[self.empty]]] += 1.0
+            data[self.diagonal, d, d] += np.bincount(
+                shape.labels, weights=keep[:, d] * keep[:, d] * body[:, d], minlength=shape.count)
+        data[self.diagonal[self.empty], 0, 0] += 1.0
         count = shape.count
-        out = sp.csr_matrix((data, self.indices, self.indptr), shape=(4 * count, 4 * count))
+        out = sp.bsr_matrix((data, self.indices, self.indptr), shape=(4 * count, 4 * count))
         out.has_sorted_indices = True
         return out
 
     def _contacts(self, start: int, stop: int, conductances: np.ndarray, data: np.ndarray) -> None:
-        """The blocks of contacts ``start:stop`` added into ``data`` (the CSR entries).
+        """The blocks of contacts ``start:stop`` added into ``data`` (the BSR blocks).
 
         Each contact's vectors are scaled by ``sqrt(K_k)``, so that every
         block is an outer product of two of them, each entry one product
@@ -204,8 +195,7 @@ class PortGalerkin:
         """
         if not slots.size:
             return
-        rows = (self.quad[slots][:, None] + np.arange(4, dtype=self.index)
-                * self.stride[slots][:, None]).ravel()
+        rows = (4 * slots[:, None] + np.arange(4, dtype=self.index)).ravel()
         pointers = self._pointers
         if slots.size + 1 > pointers.size:  # a chunk larger than at construction
             pointers = np.arange(0, 4 * slots.size + 1, 4, dtype=self.index)

@@ -103,7 +103,8 @@ def _factorise_and_solve(problem: Problem, backend: str, start: float) -> Solver
 
 def _pcg(problem: Problem, preconditioner: Callable[[np.ndarray], np.ndarray] | None, name: str,
          max_iterations: int, start: float, x0: np.ndarray | None,
-         matvec: Callable[[np.ndarray, np.ndarray], None] | None = None) -> SolverReport:
+         matvec: Callable[[np.ndarray, np.ndarray], None] | None = None,
+         product: np.ndarray | None = None) -> SolverReport:
     """Preconditioned CG (:func:`refdem.solvers.krylov.cg`) with refdem's stopping rule.
 
     The rule is :class:`refdem.solvers.krylov.EnergyRule` on the problem's
@@ -114,7 +115,9 @@ def _pcg(problem: Problem, preconditioner: Callable[[np.ndarray], np.ndarray] | 
     mat-vec on every thread (:func:`refdem.parallel.row_block_matvec`) and
     the updates in place.  ``matvec(x, out)`` is a product with the matrix
     already split into row blocks (a preconditioner's, shared); by default
-    the CG splits its own.
+    the CG splits its own.  ``product`` is the buffer of ``A p`` (default a
+    new one): its contents are dead from the residual's update to the next
+    product, so a preconditioner may use it as its work vector.
 
     Raises
     ------
@@ -137,7 +140,7 @@ def _pcg(problem: Problem, preconditioner: Callable[[np.ndarray], np.ndarray] | 
             x = np.array(x0, dtype=float)
             if scale is not None:
                 x /= scale
-        product = np.empty_like(rhs)
+        product = np.empty_like(rhs) if product is None else product
 
         def apply(p: np.ndarray) -> np.ndarray:
             matvec(p, product)
