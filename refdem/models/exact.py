@@ -204,13 +204,24 @@ class ExactModel(Model):
         return ExactPeriodic(self.bodies(geometry), conductivity, grain_boundary)
 
 
+def _series(ports: np.ndarray) -> np.ndarray:
+    """``p_i p_j / (p_i + p_j)``: each contact's two ports in series, per unit conductivity [m]."""
+    return ports[:, 0] * ports[:, 1] / (ports[:, 0] + ports[:, 1])
+
+
+def _in_series(pairs: np.ndarray, kappa: float, grain_boundary: GrainBoundary | None,
+               neck_radii: np.ndarray) -> np.ndarray:
+    """``K_c`` from the ports in series (:func:`_series`) and the grain-boundary layer [S]."""
+    k = kappa * pairs
+    if grain_boundary is not None:
+        k = 1.0 / (1.0 / k + 1.0 / grain_boundary.conductances(neck_radii, kappa))
+    return k
+
+
 def _port_pairs(geo: multicontact.Geometry, kappa: float,
                 grain_boundary: GrainBoundary | None) -> np.ndarray:
     """``K_c``: the two ports of each contact and the grain-boundary layer in series [S]."""
-    resistance = 1.0 / (kappa * geo.ports[:, 0]) + 1.0 / (kappa * geo.ports[:, 1])
-    if grain_boundary is not None:
-        resistance = resistance + 1.0 / grain_boundary.conductances(geo.neck_radii, kappa)
-    return 1.0 / resistance
+    return _in_series(_series(geo.ports), kappa, grain_boundary, geo.neck_radii)
 
 
 def _jump_vectors(geo: multicontact.Geometry) -> tuple[np.ndarray, np.ndarray]:
@@ -573,7 +584,7 @@ class Pattern:
     floating point, and its 4 x 4 blocks of one order of magnitude), the
     electrodes' rows, the affine-aggregation hierarchy with the slots of its
     first coarse matrix (built on the first iterative solve) and, per body
-    stiffness, the ports and bodies.  :func:`pattern` caches it per geometry.
+    stiffness, the ports in series and the bodies.  :func:`pattern` caches it per geometry.
     """
 
     def __init__(self, scene: Scene, model: ExactModel) -> None:
@@ -654,13 +665,13 @@ class Pattern:
         return out.ravel()
 
     def add_bodies(self, model: ExactModel, scene: Scene) -> multicontact.Geometry | None:
-        """Ports and bodies for ``model``'s body stiffness (computed once per stiffness)."""
+        """The ports in series and the bodies for ``model``'s body stiffness (once per stiffness)."""
         beta = model.body_stiffness
         if beta in self.bodies:
             return None
         geo = model.bodies(scene.geometry)
         volumes = geo.volumes[self.particles]
-        self.bodies[beta] = (geo.ports[self.contacts], volumes, geo.volumes)
+        self.bodies[beta] = (_series(geo.ports[self.contacts]), volumes, geo.volumes)
         return geo
 
     def hierarchy(self) -> tuple[AffineHierarchy, PortGalerkin | None]:
@@ -704,12 +715,9 @@ class ExactAssembly(Assembly):
                  grain_boundary: GrainBoundary | None, voltage: float) -> None:
         self.model, self.scene, self.pattern, self.conductivity = model, scene, pattern, conductivity
         self.voltage = float(voltage)
-        ports, volumes, self.volumes = pattern.bodies[model.body_stiffness]
-        resistance = 1.0 / (conductivity * ports[:, 0]) + 1.0 / (conductivity * ports[:, 1])
-        if grain_boundary is not None:
-            resistance = resistance + 1.0 / grain_boundary.conductances(pattern.neck_radii,
-                                                                        conductivity)
-        self.k_c = 1.0 / resistance
+        pairs, volumes, self.volumes = pattern.bodies[model.body_stiffness]
+        self.k_c = _in_series(pairs, conductivity, grain_boundary,
+                              None if grain_boundary is None else pattern.neck_radii)
         bodies = np.zeros((pattern.count, 4))
         bodies[:, 1:] = (conductivity * volumes / pattern.length**2)[:, None]
         self.body_terms = bodies.ravel()
