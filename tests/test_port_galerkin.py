@@ -109,8 +109,7 @@ def test_a_contact_outside_the_coarse_pattern_is_refused():
     count = shape.count
     diagonal_only = sp.identity(count, format="csr")
     with pytest.raises(ValueError, match="coarse pattern does not"):
-        PortGalerkin(shape, diagonal_only, contacts.ends, contacts.first, contacts.second,
-                     np.ones((count, 4)))
+        PortGalerkin(shape, diagonal_only, contacts.ends, contacts.columns, np.ones((count, 4)))
 
 
 def test_fields_held_fixed_take_nothing_from_the_coarse_level():
@@ -136,7 +135,7 @@ def test_fields_held_fixed_take_nothing_from_the_coarse_level():
     shape = shapes.shapes[0]
     below = shapes.shapes[1].keep if len(shapes.shapes) > 1 else shapes.coarsest_keep
     contacts = PortGalerkin(shape, shape.graph, pattern.jumps.matrix.data.reshape(-1, 2, 4),
-                            first, second, below)
+                            pattern.jumps.columns, below)
     assert not contacts._fields
     expected, _ = _reference(assembly, shape, below)
     mine = contacts(assembly.k_c, assembly.body_terms)
@@ -167,3 +166,15 @@ def test_the_summation_order_depends_on_neither_chunk_nor_threads(monkeypatch):
     for chunk in (3, 1 << 20):
         monkeypatch.setattr(port_galerkin, "_CHUNK", chunk)
         assert np.array_equal(contacts(assembly.k_c, assembly.body_terms).data, first)
+
+
+def test_the_jump_matrix_columns_name_each_contacts_particles():
+    # Jumps reads the blocks of the two ends off J's column indices (not stored again)
+    scene = refdem.prepare(refdem.gallery.random_packing(1200, seed=2))
+    pattern = multicontact_exact.pattern(scene, multicontact_exact.ExactModel())
+    pairs = scene.geometry.contacts.pairs[pattern.contacts]
+    first, second = pattern.number[pairs[:, 0]], pattern.number[pairs[:, 1]]
+    jumps = pattern.jumps
+    assert np.array_equal(jumps.first, first) and np.array_equal(jumps.second, second)
+    assert np.array_equal(jumps.end_blocks(3, 11), np.column_stack([first, second])[3:11].ravel())
+    assert np.shares_memory(jumps.columns, jumps.matrix.indices)

@@ -558,11 +558,14 @@ class PortOperator:
 
 @dataclasses.dataclass(eq=False)
 class Jumps:
-    """The port-jump matrix ``J``, with its threaded products."""
+    """The port-jump matrix ``J``, with its threaded products.
+
+    Row ``k`` holds ``u_i`` on the columns ``4 first[k] + (0..3)`` and
+    ``u_j`` on ``4 second[k] + (0..3)``; the blocks of the ends are read off
+    those columns (:attr:`columns`), not stored again.
+    """
 
     matrix: sp.csr_matrix    # (m, 4 nb): u_i on block first[k], u_j on block second[k]
-    first: np.ndarray        # block of each contact's first particle
-    second: np.ndarray
 
     def __post_init__(self) -> None:
         # the products of every level thread from the same size (the port-jump matrix
@@ -570,9 +573,24 @@ class Jumps:
         self.gather = row_block_matvec(self.matrix, minimum=THREAD_ENTRIES)
         self.scatter = transpose_matvec(self.matrix, minimum=THREAD_ENTRIES)
 
+    @property
+    def columns(self) -> np.ndarray:
+        """``(m, 2, 4)`` column indices of every row (a view of ``J``'s)."""
+        return self.matrix.indices.reshape(-1, 2, 4)
+
+    @property
+    def first(self) -> np.ndarray:
+        """Block of each contact's first particle (a new array)."""
+        return self.columns[:, 0, 0] // 4
+
+    @property
+    def second(self) -> np.ndarray:
+        """Block of each contact's second particle (a new array)."""
+        return self.columns[:, 1, 0] // 4
+
     def end_blocks(self, lo: int, hi: int) -> np.ndarray:
         """The blocks of the ends of contacts ``lo:hi``: the first particle's, then the second's."""
-        return np.column_stack([self.first[lo:hi], self.second[lo:hi]]).ravel()
+        return self.columns[lo:hi, :, 0].ravel() // 4
 
 
 class Pattern:
@@ -620,7 +638,7 @@ class Pattern:
         for_chunks(rows, m, _CONTACT_CHUNK)
         matrix = sp.csr_matrix((data.ravel(), columns.ravel(),
                                 np.arange(0, 8 * m + 1, 8, dtype=index)), shape=(m, 4 * count))
-        self.jumps = Jumps(matrix, first, second)
+        self.jumps = Jumps(matrix)
         self.arm = np.zeros(count)
         np.maximum.at(self.arm, first, arms[:, 0])
         np.maximum.at(self.arm, second, arms[:, 1])
@@ -696,7 +714,7 @@ class Pattern:
                 below = (self._hierarchy.shapes[1].keep if len(self._hierarchy.shapes) > 1
                          else self._hierarchy.coarsest_keep)
                 ends = self.jumps.matrix.data.reshape(-1, 2, 4)
-                self._galerkin = PortGalerkin(shape, shape.graph, ends, first, second, below)
+                self._galerkin = PortGalerkin(shape, shape.graph, ends, self.jumps.columns, below)
         return self._hierarchy, self._galerkin
 
 

@@ -29,8 +29,9 @@ ones follow from the aggregates) and lays the coarse matrix out as BSR of
 4 x 4 blocks (one column index per block, the block pattern's own, shared
 read-only by every solve); each set of conductances scatters the outer
 products of its vectors scaled by ``sqrt(K)`` straight into the blocks by
-scipy's compiled kernel (no block is formed first), from 65,536 contacts on the two halves of them on two
-threads (:func:`refdem.parallel.add_halves`: the same bits on any number).
+scipy's compiled kernel (no block is formed first), from 65,536 contacts
+on the two halves of them on two threads
+(:func:`refdem.parallel.add_halves`: the same bits on any number).
 The contributions to ``(a, b)`` and to ``(b, a)`` are transposes of each
 other added in the same order, and every diagonal contribution is
 symmetric, so the matrix is symmetric to the bit, as the cycle needs.
@@ -64,16 +65,18 @@ class PortGalerkin:
         ``Shape.graph``.
     ends : (m, 2, 4) ndarray
         ``u_i`` and ``u_j`` of every contact (the rows of ``J``: kept as a view).
-    first, second : (m,) int ndarray
-        Fine block of each contact's two ends [-].
+    columns : (m, 2, 4) int ndarray
+        Their columns in ``J``, ``4 i + (0..3)`` and ``4 j + (0..3)`` (kept as a
+        view: the fine blocks ``i`` and ``j`` of the two ends are read off them).
     below : (count, 4) ndarray
         The next level's keep: 0 for the ``V`` of an aggregate of fixed unknowns only.
     """
 
-    def __init__(self, shape: Shape, graph: sp.csr_matrix, ends: np.ndarray, first: np.ndarray,
-                 second: np.ndarray, below: np.ndarray) -> None:
+    def __init__(self, shape: Shape, graph: sp.csr_matrix, ends: np.ndarray, columns: np.ndarray,
+                 below: np.ndarray) -> None:
         count = shape.count
-        self.shape, self.ends, self.first, self.second = shape, ends, first, second
+        self.shape, self.ends, self.columns = shape, ends, columns
+        self.size = columns.shape[0]
         blocks = graph.nnz
         self.index = np.int32 if 16 * blocks < 2**31 else np.int64
         keys = np.repeat(np.arange(count, dtype=np.int64), np.diff(graph.indptr)) * count \
@@ -90,9 +93,10 @@ class PortGalerkin:
             array.flags.writeable = False
         # every contact's slots of the blocks (a, b) and (b, a), -1 when both ends are in one
         # aggregate; those of (a, a) and (b, b) are the diagonal's of a and b
-        self.slots = np.full((first.size, 2), -1, dtype=self.index)
-        for lo, hi in chunk_bounds(first.size, 16 * _CHUNK):  # bounds the temporaries
-            a, b = shape.labels[first[lo:hi]], shape.labels[second[lo:hi]]
+        self.slots = np.full((self.size, 2), -1, dtype=self.index)
+        for lo, hi in chunk_bounds(self.size, 16 * _CHUNK):  # bounds the temporaries
+            a, b = shape.labels[self._block(slice(lo, hi), 0)], shape.labels[self._block(
+                slice(lo, hi), 1)]
             apart = np.flatnonzero(a != b)
             for column, (row, col) in ((0, (a, b)), (1, (b, a))):
                 wanted = row[apart].astype(np.int64) * count + col[apart]
@@ -129,7 +133,7 @@ class PortGalerkin:
         if np.any(body[:, 0]):
             raise ValueError("the bodies must be zero on the V unknowns")
         data = np.zeros((self.indices.size, 4, 4))
-        add_halves(lambda lo, hi, out: self._contacts(lo, hi, conductances, out), self.first.size,
+        add_halves(lambda lo, hi, out: self._contacts(lo, hi, conductances, out), self.size,
                    data, minimum=_THREADED)
         for d in range(1, 4):
             data[self.diagonal, d, d] += np.bincount(
@@ -158,27 +162,31 @@ class PortGalerkin:
                 if not picked.size:
                     continue
                 v = self._vectors(picked, conductances)
+                labels = self.shape.labels
                 if within:  # one block per contact, (a, a) with v = v_i + v_j on it
                     inside = v[:, 0] + v[:, 1]
-                    self._add(quads, self.diagonal[self.shape.labels[self.first[picked]]],
-                              inside, inside)
+                    self._add(quads, self.diagonal[labels[self._block(picked, 0)]], inside, inside)
                     continue
                 # four blocks per contact between two aggregates, (a, a), (a, b), (b, a),
                 # (b, b): row r of the block of (x, y) is x_r y, so the kernel's weights are
                 # x_r and its vectors y, and no block is formed
-                labels = self.shape.labels
                 slots = np.empty((picked.size, 4), dtype=self.index)
-                slots[:, 0] = self.diagonal[labels[self.first[picked]]]
+                slots[:, 0] = self.diagonal[labels[self._block(picked, 0)]]
                 slots[:, 1:3] = self.slots[picked]
-                slots[:, 3] = self.diagonal[labels[self.second[picked]]]
+                slots[:, 3] = self.diagonal[labels[self._block(picked, 1)]]
                 pair = v.reshape(-1, 8)
                 self._add(quads, slots.ravel(), np.repeat(v, 2, axis=1), np.tile(pair, 2))
+
+    def _block(self, contacts, end: int) -> np.ndarray:
+        """The fine block of end ``end`` (0: first, 1: second) of ``contacts`` (a slice or indices)."""
+        return self.columns[contacts, end, 0] // 4
 
     def _vectors(self, picked: np.ndarray, conductances: np.ndarray) -> np.ndarray:
         """``sqrt(K_k) (T_i^T u_i, T_j^T u_j)`` of the contacts ``picked``, (k, 2, 4)."""
         keep, offsets = self.shape.keep, self.shape.offsets
         v = np.empty((picked.size, 2, 4))
-        for end, block in ((0, self.first[picked]), (1, self.second[picked])):
+        for end in (0, 1):
+            block = self._block(picked, end)
             u = self.ends[picked, end]
             np.multiply(self._free[block], u[:, 0], out=v[:, end, 0])
             np.multiply(offsets[block], v[:, end, :1], out=v[:, end, 1:])
