@@ -465,8 +465,9 @@ class PortOperator:
     r"""``A x = J^T (K \circ J x) + b \circ x``: the energy's matrix as products with ``J``.
 
     ``J`` (m x 4 nb, CSR) holds each contact's port jump ``u_i . X_i + u_j
-    . X_j`` (:func:`_jump_vectors`), ``K`` the port pairs and ``b`` the
-    bodies on the ``E`` rows; the product gathers by row blocks and scatters
+    . X_j`` (:func:`_jump_vectors`), ``K`` the port pairs and ``b = (0, f_i,
+    f_i, f_i)`` per particle the bodies, ``f`` given (one number per particle:
+    a body acts on the three ``E`` unknowns alike); the product gathers by row blocks and scatters
     by the two fixed halves of :func:`refdem.parallel.transpose_matvec` on
     every thread (the same result bit for bit for any number of threads).
     With ``fixed`` given it is the padded matrix: identity rows and columns
@@ -475,12 +476,12 @@ class PortOperator:
     of the two off-diagonal 4 x 4 blocks and the diagonal ones).
     """
 
-    def __init__(self, jumps: Jumps, conductances: np.ndarray, bodies: np.ndarray,
+    def __init__(self, jumps: Jumps, conductances: np.ndarray, fields: np.ndarray,
                  fixed: np.ndarray | None = None, *, buffer: np.ndarray | None = None) -> None:
         self.jumps = jumps
         dtype = jumps.matrix.dtype
         self.k = np.asarray(conductances, dtype=dtype)
-        self.b = np.asarray(bodies, dtype=dtype)
+        self.fields = np.asarray(fields, dtype=dtype)
         self.y = np.empty(self.k.size, dtype=dtype) if buffer is None else buffer
         self.fixed = None if fixed is None else np.flatnonzero(fixed)
         size = jumps.matrix.shape[1]
@@ -496,7 +497,9 @@ class PortOperator:
                 x[self.fixed] = 0.0
         self.jumps.gather(x, self.y)
         self.y *= self.k
-        np.multiply(self.b, x, out=out)
+        out4 = out.reshape(-1, 4)
+        out4[:, 0] = 0.0
+        np.multiply(x.reshape(-1, 4)[:, 1:], self.fields[:, None], out=out4[:, 1:])
         self.jumps.scatter(self.y, out, accumulate=True)
         if held is not None:
             out[self.fixed] = held
@@ -505,6 +508,13 @@ class PortOperator:
         out = np.empty(self.shape[0], dtype=np.result_type(self.dtype, x.dtype))
         self(np.asarray(x, dtype=out.dtype), out)
         return out
+
+    @property
+    def b(self) -> np.ndarray:
+        """``b``: the bodies on every unknown, 0 on the ``V`` ones (a new array)."""
+        out = np.zeros((self.fields.size, 4), dtype=self.dtype)
+        out[:, 1:] = self.fields[:, None]
+        return out.ravel()
 
     def diagonal_blocks(self) -> np.ndarray:
         """The 4 x 4 diagonal blocks of ``A`` (the padded identity's where fixed).
@@ -534,7 +544,7 @@ class PortOperator:
         out = np.empty((nb, 4, 4))
         out[:, _UPPER[0], _UPPER[1]] = upper
         out[:, _UPPER[1], _UPPER[0]] = upper
-        out[:, np.arange(4), np.arange(4)] += self.b.reshape(nb, 4)
+        out[:, np.arange(1, 4), np.arange(1, 4)] += self.fields[:, None]
         if self.fixed is not None:
             block, component = np.divmod(self.fixed, 4)
             out[block, component, :] = 0.0
@@ -736,11 +746,9 @@ class ExactAssembly(Assembly):
         pairs, volumes, self.volumes = pattern.bodies[model.body_stiffness]
         self.k_c = _in_series(pairs, conductivity, grain_boundary,
                               None if grain_boundary is None else pattern.neck_radii)
-        bodies = np.zeros((pattern.count, 4))
-        bodies[:, 1:] = (conductivity * volumes / pattern.length**2)[:, None]
-        self.body_terms = bodies.ravel()
-        self.full = PortOperator(pattern.jumps, self.k_c, self.body_terms)
-        self.padded = PortOperator(pattern.jumps, self.k_c, self.body_terms, pattern.fixed,
+        fields = conductivity * volumes / pattern.length**2  # each particle's body on its E
+        self.full = PortOperator(pattern.jumps, self.k_c, fields)
+        self.padded = PortOperator(pattern.jumps, self.k_c, fields, pattern.fixed,
                                    buffer=self.full.y)
         self.flows = self.full @ self.prescribed
         self.rhs = -self.flows
@@ -752,6 +760,11 @@ class ExactAssembly(Assembly):
         out = np.zeros(4 * self.pattern.count)
         out[self.pattern.top_rows] = self.voltage
         return out
+
+    @property
+    def body_terms(self) -> np.ndarray:
+        """``b``: the bodies on every unknown (0 on ``V``) in the scaled units [S] (a new array)."""
+        return self.full.b
 
     def solve(self, *, method: str | ExplicitOptions, rtol: float, x0: np.ndarray | None,
               max_iterations: int | None, start: float) -> ExactEffective:
