@@ -497,9 +497,9 @@ class PortOperator:
                 x[self.fixed] = 0.0
         self.jumps.gather(x, self.y)
         self.y *= self.k
-        out4 = out.reshape(-1, 4)
+        out4 = out.reshape(-1, 4)  # b x: f x on every unknown, then 0 on the V ones
+        np.multiply(x.reshape(-1, 4), self.fields[:, None], out=out4)
         out4[:, 0] = 0.0
-        np.multiply(x.reshape(-1, 4)[:, 1:], self.fields[:, None], out=out4[:, 1:])
         self.jumps.scatter(self.y, out, accumulate=True)
         if held is not None:
             out[self.fixed] = held
