@@ -362,3 +362,24 @@ def test_products_and_diagonal_blocks_of_a_bsr_matrix_are_its_csr_ones(monkeypat
         assert np.array_equal(getattr(mine, name), getattr(theirs, name))
     assert np.array_equal(affine_aggregation.diagonal_blocks(bsr),
                           affine_aggregation.diagonal_blocks(csr))
+
+
+def test_the_hierarchy_keeps_its_mask_as_bool_with_the_same_levels():
+    # keep is stored as bool (an eighth of the float's bytes): a 0/1 float mask gives the
+    # same aggregates, offsets and interpolation bit for bit; anything but 0 and 1 is refused
+    packing = refdem.gallery.random_packing(600, seed=2, overlap=0.1)
+    matrix, fixed, centres = _exact_system(packing)
+    nb = matrix.shape[0] // 4
+    bsr = sp.bsr_matrix(matrix, blocksize=(4, 4))
+    graph = sp.csr_matrix((np.ones(bsr.indices.size), bsr.indices, bsr.indptr), shape=(nb, nb))
+    mask = (~fixed).reshape(-1, 4)
+    one, other = (affine_aggregation.hierarchy(graph, centres, keep, coarsest=40)
+                  for keep in (mask, mask.astype(float)))
+    assert len(one.shapes) >= 2
+    for a, b in zip(one.shapes, other.shapes, strict=True):
+        assert a.keep.dtype == bool and np.array_equal(a.keep, b.keep)
+        assert np.array_equal(a.labels, b.labels) and np.array_equal(a.offsets, b.offsets)
+        assert (a.interpolation != b.interpolation).nnz == 0
+    assert np.array_equal(mask[:, 0] == 0, fixed.reshape(-1, 4)[:, 0])
+    with pytest.raises(ValueError, match="0 and 1 only"):
+        affine_aggregation.hierarchy(graph, centres, 0.5 * mask)

@@ -716,7 +716,7 @@ class Pattern:
                                    (np.concatenate([first, second, np.arange(count)]),
                                     np.concatenate([second, first, np.arange(count)]))),
                                   shape=(count, count))
-            keep = (~self.fixed).reshape(-1, 4).astype(float)
+            keep = (~self.fixed).reshape(-1, 4)
             self._hierarchy = hierarchy(graph, self.centres / self.length, keep)
             del graph
             if self._hierarchy.shapes:

@@ -186,8 +186,9 @@ class Shape:
         Aggregate of each block [-].
     count : int
         Blocks of the next level [-].
-    keep : (nb, 4) ndarray
-        1 for the unknowns of this level, 0 for those held fixed [-].
+    keep : (nb, 4) bool ndarray
+        True for the unknowns of this level, False for those held fixed (in
+        arithmetic, 1 and 0) [-].
     offsets : (nb, 3) ndarray
         ``c_i - c_a`` of each block [m]: ``T_i = [[k, (c_i - c_a)^T k], [0, I]]``
         with ``k`` the block's ``keep`` of ``V``.
@@ -235,7 +236,8 @@ def hierarchy(graph: sp.spmatrix, centres: np.ndarray, keep: np.ndarray, *,
     centres : (nb, 3) ndarray
         Centre of each block's particle [m] (any unit of length: ``T`` scales with it).
     keep : (nb, 4) ndarray
-        1 for free unknowns, 0 for those held fixed [-].
+        1 (or True) for free unknowns, 0 for those held fixed [-]; stored as
+        bool (a mask: an eighth of the float's bytes).
     coarsest : int, optional
         Coarsen until at most this many unknowns remain [-] (default :data:`COARSEST`).
 
@@ -249,7 +251,11 @@ def hierarchy(graph: sp.spmatrix, centres: np.ndarray, keep: np.ndarray, *,
     coarsest = COARSEST if coarsest is None else int(coarsest)
     current = _pattern(graph)
     centres = np.asarray(centres, dtype=float)
-    keep = np.asarray(keep, dtype=float)
+    keep = np.asarray(keep)
+    if keep.dtype != bool:
+        if not np.all((keep == 0) | (keep == 1)):
+            raise ValueError("keep must hold 0 and 1 only")
+        keep = keep != 0
     shapes: list[Shape] = []
     while 4 * current.shape[0] > coarsest:
         nb = current.shape[0]
@@ -270,7 +276,7 @@ def hierarchy(graph: sp.spmatrix, centres: np.ndarray, keep: np.ndarray, *,
         indicator = sp.csr_matrix((np.ones(nb), labels, np.arange(nb + 1)), shape=(nb, count))
         current = _pattern(_product(indicator.T.tocsr(), _product(current, indicator)))
         shapes.append(Shape(labels, count, keep, offsets, interpolation, current))
-        next_keep = np.ones((count, 4))
+        next_keep = np.ones((count, 4), dtype=bool)
         next_keep[:, 0] = np.bincount(labels, weights=keep[:, 0], minlength=count) > 0
         centres, keep = coarse_centres, next_keep
     return AffineHierarchy(tuple(shapes), keep)
