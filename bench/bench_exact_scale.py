@@ -870,19 +870,31 @@ def left_lines(data: dict) -> list[str]:  # noqa: C901  (one sentence per target
             f"the pattern {where[PATTERN]:.1f} s, the "
             f"hierarchy {where['cycle set-up, first: the hierarchy']:.1f} s, the cycle's values "
             f"{where['cycle set-up: the values (every solve)']:.1f} s, contacts and necks "
-            f"{where['prepare (contacts, necks, electrodes, reduction)']:.1f} s: any "
-            f"{this['exact'] - 15:.1f} s of them would meet the target.")
+            f"{where['prepare (contacts, necks, electrodes, reduction)']:.1f} s"
+            + (f": any {this['exact'] - 15:.1f} s of them would meet the target."
+               if this["exact"] > 15 else f" (the target met with {15 - this['exact']:.1f} s "
+               "to spare)."))
         lines.append(f"10^6 memory: {this['peak_gb']:.2f} GB against 3 GB (met); the baseline "
                      f"{million['base']['peak_gb']:.2f} GB.")
     if "ten_million_skipped" in data:
         lines.append(f"10^7: not run ({data['ten_million_skipped']}; the machine has 24 GB "
                      "and no swap): it needs a peak below 1.6 GB per 10^6 particles.")
+    elif "ten_million" in data:
+        out = data["ten_million"]
+        gib = out["memory_exact"]["vmhwm_mb"] / 1024
+        lines.append(f"10^7: {C.fmt_s(out['exact'][0])}, {gib:.2f} GB against 16 GB (GB: "
+                     f"2^30 bytes; {gib * 2**30 / 1e9:.2f} x 10^9 bytes), run because "
+                     f"{data.get('ten_million_basis', 'its estimate fit')}; "
+                     f"{out['iterations'][0]} iterations.")
     study = data.get("study")
     if study:
         this, base = study["this"][0]["exact"], study["base"][0]["exact"]
         lines.append(f"`refdem paper`: the exact model's part is {this / base:.2f} of the "
                      f"baseline's against 1/3 ({this:.1f} s against {base:.1f} s; 1/3 would be "
-                     f"{base / 3:.1f} s, {this - base / 3:.1f} s less), under cProfile.")
+                     f"{base / 3:.1f} s, "
+                     + (f"{this - base / 3:.1f} s less" if this > base / 3 else
+                        f"met with {base / 3 - this:.1f} s to spare")
+                     + "), under cProfile.")
     petsc = data.get("petsc", {}).get("rows")
     if petsc:
         by = {(row["law"], row["ranks"]): row["run"] for row in petsc}
