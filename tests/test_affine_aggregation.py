@@ -383,3 +383,24 @@ def test_the_hierarchy_keeps_its_mask_as_bool_with_the_same_levels():
     assert np.array_equal(mask[:, 0] == 0, fixed.reshape(-1, 4)[:, 0])
     with pytest.raises(ValueError, match="0 and 1 only"):
         affine_aggregation.hierarchy(graph, centres, 0.5 * mask)
+
+
+def test_a_coarse_matrix_as_bsr_gives_its_csr_products():
+    # _blocked stores the entries a block lacks as zeros: products gain + 0 x terms only,
+    # so the mat-vec and the next Galerkin product have the CSR matrix's values bit for bit
+    from refdem.parallel import row_block_matvec
+
+    rng = np.random.default_rng(8)
+    csr = sp.random(400, 400, density=0.03, format="csr", random_state=rng)
+    csr = sp.csr_matrix(csr + csr.T)
+    bsr = affine_aggregation._blocked(csr)
+    assert bsr.blocksize == (4, 4) and bsr.has_sorted_indices
+    assert np.array_equal(bsr.toarray(), csr.toarray())
+    x = rng.normal(size=400)
+    out = np.empty(400)
+    for threads in (1, 2):
+        row_block_matvec(bsr, threads, minimum=1)(x, out)
+        assert np.array_equal(out, csr @ x)
+    p = sp.random(400, 60, density=0.05, format="csr", random_state=rng)
+    mine, theirs = affine_aggregation._product(bsr, p), affine_aggregation._product(csr, p)
+    assert np.array_equal(mine.toarray(), theirs.toarray())

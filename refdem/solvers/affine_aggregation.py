@@ -348,8 +348,16 @@ def _product(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
     kind = np.int32 if max(nnz, a.shape[0], b.shape[1]) < 2**31 else np.int64
     indptr = np.zeros(a.shape[0] + 1, dtype=kind)
     np.cumsum(np.concatenate(counts), out=indptr[1:])
-    return sp.csr_matrix((np.concatenate(data), np.concatenate(indices).astype(kind, copy=False),
-                          indptr), shape=(a.shape[0], b.shape[1]))
+    # the parts copied into the product one by one, each freed once copied: the pages of
+    # the (uninitialised) output fill as the parts go, so about one copy is resident
+    out_data, out_indices = np.empty(nnz, dtype=data[0].dtype), np.empty(nnz, dtype=kind)
+    at = 0
+    for k in range(len(data)):
+        size = data[k].size
+        out_data[at:at + size], out_indices[at:at + size] = data[k], indices[k]
+        data[k] = indices[k] = None
+        at += size
+    return sp.csr_matrix((out_data, out_indices, indptr), shape=(a.shape[0], b.shape[1]))
 
 
 def _csr_rows(a: sp.spmatrix, lo: int, hi: int) -> sp.csr_matrix:
@@ -391,13 +399,24 @@ def _decoupled(matrix: sp.csr_matrix, keep: np.ndarray) -> sp.csr_matrix:
     return out
 
 
+def _blocked(matrix: sp.csr_matrix) -> sp.bsr_matrix:
+    """A coarse matrix as BSR of 4 x 4 blocks (one column index per block, not per entry).
+
+    The entries a block lacks are stored as zeros: a product's sums gain
+    ``+ 0 x`` terms only, so its values are the CSR matrix's.
+    """
+    out = sp.bsr_matrix(matrix, blocksize=(4, 4))
+    out.sort_indices()
+    return out
+
+
 @dataclasses.dataclass(eq=False)
 class _Level:
     product: Callable[[np.ndarray, np.ndarray], None]   # out[:] = A x
     smoothing: sp.bsr_matrix                             # omega D^{-1}, block diagonal
     prolongation: Callable[[np.ndarray, np.ndarray], None]  # out[:] = P x
     restriction: Callable[[np.ndarray, np.ndarray], None]   # out[:] = P^T x
-    matrix: sp.csr_matrix | None      # A (None for a finest level given by its products)
+    matrix: sp.bsr_matrix | None      # A (None for a finest level given by its products)
     buffers: tuple   # t of this level, the restricted residual, the next level's x (or None)
 
 
@@ -448,8 +467,8 @@ class AffineAggregationCycle:
         if shape.shapes:
             below = shape.shapes[1].keep if len(shape.shapes) > 1 else shape.coarsest_keep
             first = shape.shapes[0]
-            galerkin = _decoupled(_symmetric(_product(first.restriction,
-                                                      _product(csr, first.interpolation))), below)
+            galerkin = _blocked(_decoupled(_symmetric(_product(
+                first.restriction, _product(csr, first.interpolation))), below))
         self._build(shape, row_block_matvec(csr, minimum=THREAD_ENTRIES), diagonal_blocks(csr), galerkin, csr,
                     damping=damping, scale=scale)
 
@@ -513,8 +532,8 @@ class AffineAggregationCycle:
             else:
                 matrix, blocks = current, diagonal_blocks(current)
                 level_product = row_block_matvec(current, minimum=THREAD_ENTRIES)
-                current = _decoupled(_symmetric(_product(
-                    level.restriction, _product(current, level.interpolation))), below)
+                current = _blocked(_decoupled(_symmetric(_product(
+                    level.restriction, _product(current, level.interpolation))), below))
             # t (A x, then r - A x, then P x) and the restricted residual; the next level's
             # x (the caller gives the finest's; the coarsest solve returns its own)
             deeper = depth + 1 < len(shape.shapes)
