@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["add_halves", "chunk_bounds", "csc_scatter", "for_chunks", "map_parts", "num_threads",
-           "row_block_matvec", "sparse_kernel", "transpose_matvec"]
+           "release_freed_memory", "row_block_matvec", "sparse_kernel", "transpose_matvec"]
 
 
 def num_threads() -> int:
@@ -38,6 +38,34 @@ def num_threads() -> int:
         except ValueError:
             pass
     return max(1, cores)
+
+
+@functools.lru_cache(maxsize=1)
+def _malloc_trim() -> Callable[[int], int] | None:
+    try:
+        import ctypes
+        import ctypes.util
+
+        name = ctypes.util.find_library("c")
+        return getattr(ctypes.CDLL(name), "malloc_trim", None) if name else None
+    except OSError:  # pragma: no cover - no C library to load
+        return None
+
+
+def release_freed_memory() -> bool:
+    """Hand the C heap's freed pages back to the system (glibc's ``malloc_trim``); False without it.
+
+    glibc raises its threshold for serving large blocks by ``mmap`` up to
+    32 MiB as blocks are freed, so a set-up's freed temporaries of a few MiB
+    stay in the heap and count in the process's resident memory: about 0.1
+    GiB at 10^6 particles in the exact model's set-up.  Called between the
+    set-up's stages; it changes no number, only the resident set.
+    """
+    trim = _malloc_trim()
+    if trim is None:  # pragma: no cover - not glibc
+        return False
+    trim(0)
+    return True
 
 
 @functools.lru_cache(maxsize=4)

@@ -124,3 +124,17 @@ def test_block_rows_are_the_csr_product_of_the_same_entries_bit_for_bit(threads)
     out = np.full(4 * rows, np.nan)
     row_block_matvec(bsr, threads, minimum=1)(x, out)
     assert np.array_equal(out, csr @ x)
+
+
+def test_releasing_freed_memory_finds_glibcs_trim_and_changes_no_array():
+    # glibc's malloc_trim between the set-up's stages: found on glibc (False elsewhere), and
+    # only the resident set changes
+    import platform
+
+    from refdem.parallel import release_freed_memory
+
+    kept = np.arange(1000.0)
+    freed = [np.ones(1 << 20) for _ in range(4)]
+    del freed
+    assert release_freed_memory() is (platform.libc_ver()[0] == "glibc")
+    assert np.array_equal(kept, np.arange(1000.0))

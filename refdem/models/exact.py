@@ -84,6 +84,7 @@ from ..parallel import (
     csc_scatter,
     for_chunks,
     one_blas_thread,
+    release_freed_memory,
     row_block_matvec,
     transpose_matvec,
 )
@@ -840,9 +841,13 @@ class ExactAssembly(Assembly):
         a = self.pattern
         with one_blas_thread():
             shape, contacts = a.hierarchy()
+            release_freed_memory()  # the set-up's temporaries, between its stages
             galerkin = None if contacts is None else contacts(self.k_c, self.body_terms)
+            release_freed_memory()
+            diagonal = self.padded.diagonal_blocks()
+            release_freed_memory()
             return AffineAggregationCycle.from_parts(
-                shape, self.full, self.padded.diagonal_blocks(), galerkin,
+                shape, self.full, diagonal, galerkin,
                 finest=None if shape.shapes else self.padded.assembled(), work=work)
 
     def _affine_aggregation(self, problem: Problem) -> SolverReport:
@@ -854,6 +859,7 @@ class ExactAssembly(Assembly):
         low, share = AFFINE_BUDGET
         budget = problem.max_iterations or max(low, size // share)
         z = np.empty(size)  # the one preconditioned residual CG keeps
+        release_freed_memory()
         return _pcg(problem, lambda r: cycle(r, out=z), "affine-aggregation", budget, start,
                     problem.x0, matvec=self.padded, product=work)
 
