@@ -134,17 +134,6 @@ def csc_scatter(rows: int, columns: int, width: int, pointers: np.ndarray, indic
     _CSC_MATVECS(rows, columns, width, pointers, indices, weights, values.ravel(), out.ravel())
 
 
-def _csr_part(matrix, lo: int, hi: int) -> tuple:
-    """Rows ``lo:hi`` of a CSR matrix as (indptr, indices, data) for scipy's kernels: views only.
-
-    The row pointers stay absolute and the indices and data whole: the
-    kernels read entries ``indptr[r]:indptr[r + 1]`` of each row ``r``, so
-    no shifted copy of the pointers is made (at 10^6 particles the exact
-    model's products held about 65 MB of such copies).
-    """
-    return matrix.indptr[lo:hi + 1], matrix.indices, matrix.data
-
-
 def _row_cuts(indptr, parts: int) -> list[tuple[int, int]]:
     """``parts`` contiguous row ranges holding about the same number of stored entries."""
     import numpy as np
@@ -268,16 +257,18 @@ def transpose_matvec(matrix, threads: int | None = None, *, minimum: int = 1 << 
     kernel = sparse_kernel("csc_matvec")
     dtype = matrix.data.dtype
     halves = _row_cuts(matrix.indptr, 2) if rows >= 2 else [(0, rows)]
-    parts = [(lo, hi, *_csr_part(matrix, lo, hi)) for lo, hi in halves]
+    # each half's absolute row pointers (views): scipy's kernel reads entries
+    # indptr[r]:indptr[r + 1] of the whole indices and data, so nothing is copied
+    parts = [(lo, hi, matrix.indptr[lo:hi + 1]) for lo, hi in halves]
     spare = np.zeros(cols, dtype=dtype) if len(parts) > 1 else None
     parallel = threads > 1 and matrix.nnz >= minimum
 
     def scatter(part, y, target):
-        lo, hi, indptr, indices, data = part
+        lo, hi, indptr = part
         if kernel is None or y.dtype != dtype or target.dtype != dtype:  # pragma: no cover
             target += matrix[lo:hi].T @ y[lo:hi]
         else:
-            kernel(cols, hi - lo, indptr, indices, data, y[lo:hi], target)
+            kernel(cols, hi - lo, indptr, matrix.indices, matrix.data, y[lo:hi], target)
 
     def product(y, out, accumulate=False):
         if not accumulate:
