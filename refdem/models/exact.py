@@ -205,24 +205,11 @@ class ExactModel(Model):
         return ExactPeriodic(self.bodies(geometry), conductivity, grain_boundary)
 
 
-def _series(ports: np.ndarray) -> np.ndarray:
-    """``p_i p_j / (p_i + p_j)``: each contact's two ports in series, per unit conductivity [m]."""
-    return ports[:, 0] * ports[:, 1] / (ports[:, 0] + ports[:, 1])
-
-
-def _in_series(pairs: np.ndarray, kappa: float, grain_boundary: GrainBoundary | None,
-               neck_radii: np.ndarray) -> np.ndarray:
-    """``K_c`` from the ports in series (:func:`_series`) and the grain-boundary layer [S]."""
-    k = kappa * pairs
-    if grain_boundary is not None:
-        k = 1.0 / (1.0 / k + 1.0 / grain_boundary.conductances(neck_radii, kappa))
-    return k
-
-
 def _port_pairs(geo: multicontact.Geometry, kappa: float,
                 grain_boundary: GrainBoundary | None) -> np.ndarray:
     """``K_c``: the two ports of each contact and the grain-boundary layer in series [S]."""
-    return _in_series(_series(geo.ports), kappa, grain_boundary, geo.neck_radii)
+    return multicontact.port_pairs(multicontact.ports_in_series(geo.ports), kappa,
+                                   grain_boundary, geo.neck_radii)
 
 
 def _jump_vectors(geo: multicontact.Geometry) -> tuple[np.ndarray, np.ndarray]:
@@ -700,7 +687,8 @@ class Pattern:
             return None
         geo = model.bodies(scene.geometry)
         volumes = geo.volumes[self.particles]
-        self.bodies[beta] = (_series(geo.ports[self.contacts]), volumes, geo.volumes)
+        self.bodies[beta] = (multicontact.ports_in_series(geo.ports[self.contacts]), volumes,
+                             geo.volumes)
         return geo
 
     def hierarchy(self) -> tuple[AffineHierarchy, PortGalerkin | None]:
@@ -745,8 +733,8 @@ class ExactAssembly(Assembly):
         self.model, self.scene, self.pattern, self.conductivity = model, scene, pattern, conductivity
         self.voltage = float(voltage)
         pairs, volumes, self.volumes = pattern.bodies[model.body_stiffness]
-        self.k_c = _in_series(pairs, conductivity, grain_boundary,
-                              None if grain_boundary is None else pattern.neck_radii)
+        self.k_c = multicontact.port_pairs(pairs, conductivity, grain_boundary,
+                                           None if grain_boundary is None else pattern.neck_radii)
         fields = conductivity * volumes / pattern.length**2  # each particle's body on its E
         self.full = PortOperator(pattern.jumps, self.k_c, fields)
         self.padded = PortOperator(pattern.jumps, self.k_c, fields, pattern.fixed,

@@ -92,6 +92,8 @@ __all__ = [
     "Geometry",
     "geometry",
     "conductances",
+    "ports_in_series",
+    "port_pairs",
     "branch_conductances",
     "StarModel",
 ]
@@ -255,16 +257,31 @@ def geometry(pairs: np.ndarray, separations: np.ndarray, radii: np.ndarray,
                     body_stiffness * volumes_from_losses(pairs, lost, radii))
 
 
+def ports_in_series(ports: np.ndarray) -> np.ndarray:
+    """``p_i p_j / (p_i + p_j)``: each contact's two ports in series, per unit conductivity [m]."""
+    return ports[:, 0] * ports[:, 1] / (ports[:, 0] + ports[:, 1])
+
+
+def port_pairs(series: np.ndarray, kappa: float, grain_boundary: GrainBoundary | None,
+               neck_radii: np.ndarray | None) -> np.ndarray:
+    """``K_c``: the ports in series (:func:`ports_in_series`) and the grain-boundary layer [S].
+
+    ``kappa p_s``, with a layer ``1 / (1 / K + 1 / K_gb)`` (``neck_radii`` is
+    read only then).  The star and the exact models share it.
+    """
+    k = kappa * series
+    if grain_boundary is not None:
+        k = 1.0 / (1.0 / k + 1.0 / grain_boundary.conductances(neck_radii, kappa))
+    return k
+
+
 def conductances(geo: Geometry, *, conductivity: float,
                  grain_boundary: GrainBoundary | None = None) -> np.ndarray:
     """Branch conductances of :func:`branch_conductances` from a precomputed :class:`Geometry` [S]."""
     kappa = check_conductivity(conductivity)
     pairs, d, normal = geo.pairs, geo.distances, geo.normals
     l_i, l_j = geo.arms[:, 0], geo.arms[:, 1]
-    resistance = 1.0 / (kappa * geo.ports[:, 0]) + 1.0 / (kappa * geo.ports[:, 1])
-    if grain_boundary is not None:
-        resistance = resistance + 1.0 / grain_boundary.conductances(geo.neck_radii, kappa)
-    k_c = 1.0 / resistance
+    k_c = port_pairs(ports_in_series(geo.ports), kappa, grain_boundary, geo.neck_radii)
     n = geo.volumes.size
     both = l_i + l_j
     s1 = _moment(pairs, normal, k_c * d * l_i, k_c * d * l_j, n)
